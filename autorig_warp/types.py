@@ -1,0 +1,341 @@
+"""The stage records that flow through the pipeline.
+
+Every stage of :func:`autorig_warp.fit_rig` takes one of these records and returns
+a new one. They are frozen dataclasses holding numpy arrays; the arrays are copied
+and made read-only on construction so that no stage can modify a record another
+stage (or the caller) still holds. Shapes are checked on construction and a bad
+shape raises ``ValueError`` naming the field and what it received.
+
+Conventions (see DESIGN.md): +Y up, facing +Z, +X is the character's LEFT.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = [
+    "Mesh",
+    "VoxelGrid",
+    "SkeletonVoxels",
+    "Rig",
+    "RigRoles",
+    "CHAINS",
+    "ROLE_NAMES",
+]
+
+
+def _frozen_array(value, dtype, name: str, shape: tuple) -> np.ndarray:
+    """Copy ``value`` to a read-only array of ``dtype`` and check its ``shape``.
+
+    ``shape`` holds ints for fixed sizes and ``None`` for free ones.
+    """
+    try:
+        arr = np.array(value, dtype=dtype, copy=True)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be convertible to a {np.dtype(dtype).name} array, got {type(value).__name__}") from exc
+    ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
+    if not ok:
+        want = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ")"
+        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
+    arr.setflags(write=False)
+    return arr
+
+
+def _set(obj, name: str, value) -> None:
+    # frozen dataclasses forbid normal assignment; __post_init__ normalises fields
+    object.__setattr__(obj, name, value)
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh:
+    """A triangle mesh with every part merged into one vertex and face list.
+
+    Attributes
+    ----------
+    vertices : (n, 3) float64
+        Vertex positions in the canonical frame (+Y up). Finite.
+    faces : (m, 3) int64
+        Vertex indices of each triangle, all in ``[0, n)``.
+    to_source : (3, 3) float64
+        Rotation taking canonical coordinates back to the file's own frame
+        (identity when the file is already +Y up). Outputs are written with it.
+    name : str
+        Where the mesh came from (file name), for messages.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    to_source: np.ndarray = field(default_factory=lambda: np.eye(3))
+    name: str = "mesh"
+
+    def __post_init__(self):
+        _set(self, "vertices", _frozen_array(self.vertices, np.float64, "Mesh.vertices", (None, 3)))
+        _set(self, "faces", _frozen_array(self.faces, np.int64, "Mesh.faces", (None, 3)))
+        _set(self, "to_source", _frozen_array(self.to_source, np.float64, "Mesh.to_source", (3, 3)))
+        if not np.all(np.isfinite(self.vertices)):
+            raise ValueError(f"{self.name}: vertex coordinates must be finite, found NaN or infinity")
+        if len(self.faces) and (self.faces.min() < 0 or self.faces.max() >= len(self.vertices)):
+            raise ValueError(
+                f"{self.name}: face indices must lie in [0, {len(self.vertices)}), "
+                f"got [{self.faces.min()}, {self.faces.max()}]"
+            )
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) float: min and max corner of the vertices that faces use."""
+        used = self.vertices[np.unique(self.faces)] if len(self.faces) else self.vertices
+        return np.stack([used.min(axis=0), used.max(axis=0)])
+
+    @property
+    def height(self) -> float:
+        """Extent along the up (Y) axis."""
+        lo, hi = self.bounds
+        return float(hi[1] - lo[1])
+
+
+@dataclass(frozen=True, eq=False)
+class VoxelGrid:
+    """A labelled voxel grid (§2 of the paper).
+
+    Attributes
+    ----------
+    labels : (X, Y, Z) uint8
+        0 empty, 1 surface (a triangle passes through the voxel), 2 filled
+        (interior: not reachable from the margin through empty voxels).
+    origin : (3,) float64
+        World position of the corner of voxel (0, 0, 0). Voxel centres are
+        ``origin + (index + 0.5) * pitch``.
+    pitch : float
+        Edge length of the cubic voxels, in mesh units.
+    """
+
+    labels: np.ndarray
+    origin: np.ndarray
+    pitch: float
+
+    EMPTY = 0
+    SURFACE = 1
+    FILLED = 2
+
+    def __post_init__(self):
+        _set(self, "labels", _frozen_array(self.labels, np.uint8, "VoxelGrid.labels", (None, None, None)))
+        _set(self, "origin", _frozen_array(self.origin, np.float64, "VoxelGrid.origin", (3,)))
+        pitch = float(self.pitch)
+        if not (np.isfinite(pitch) and pitch > 0):
+            raise ValueError(f"VoxelGrid.pitch must be a positive finite number, got {self.pitch!r}")
+        _set(self, "pitch", pitch)
+
+    @property
+    def shape(self) -> tuple:
+        return self.labels.shape
+
+    @property
+    def surface(self) -> np.ndarray:
+        """(X, Y, Z) bool: surface voxels."""
+        return self.labels == self.SURFACE
+
+    @property
+    def filled(self) -> np.ndarray:
+        """(X, Y, Z) bool: interior voxels, the ones the paper thins."""
+        return self.labels >= self.FILLED
+
+    @property
+    def solid(self) -> np.ndarray:
+        """(X, Y, Z) bool: every non-empty voxel."""
+        return self.labels != self.EMPTY
+
+    def centers(self, index) -> np.ndarray:
+        """World positions of voxel centres.
+
+        Parameters
+        ----------
+        index : (n, 3) int
+            Voxel indices.
+
+        Returns
+        -------
+        (n, 3) float64
+        """
+        return self.origin + (np.asarray(index, dtype=np.float64) + 0.5) * self.pitch
+
+
+@dataclass(frozen=True, eq=False)
+class SkeletonVoxels:
+    """A one-voxel-thin curve skeleton on a grid's lattice (§3).
+
+    Attributes
+    ----------
+    mask : (X, Y, Z) bool
+        Skeleton voxels.
+    origin : (3,) float64
+        Same as the grid it was thinned from.
+    pitch : float
+        Same as the grid it was thinned from.
+    iterations : int
+        Full thinning iterations (six sub-iterations each) that were run.
+    """
+
+    mask: np.ndarray
+    origin: np.ndarray
+    pitch: float
+    iterations: int = 0
+
+    def __post_init__(self):
+        _set(self, "mask", _frozen_array(self.mask, bool, "SkeletonVoxels.mask", (None, None, None)))
+        _set(self, "origin", _frozen_array(self.origin, np.float64, "SkeletonVoxels.origin", (3,)))
+        pitch = float(self.pitch)
+        if not (np.isfinite(pitch) and pitch > 0):
+            raise ValueError(f"SkeletonVoxels.pitch must be a positive finite number, got {self.pitch!r}")
+        _set(self, "pitch", pitch)
+        _set(self, "iterations", int(self.iterations))
+
+    @property
+    def indices(self) -> np.ndarray:
+        """(n, 3) int64: indices of the skeleton voxels, in C order."""
+        return np.argwhere(self.mask)
+
+    @property
+    def points(self) -> np.ndarray:
+        """(n, 3) float64: world positions of the skeleton voxel centres, in C order."""
+        return self.origin + (self.indices + 0.5) * self.pitch
+
+
+#: Chain labels a joint can belong to (see :class:`RigRoles`).
+CHAINS = ("spine", "head", "arm_l", "arm_r", "fingers_l", "fingers_r", "leg_l", "leg_r", "other")
+
+#: The six joints every rig must provide for the fit.
+ROLE_NAMES = ("root", "head", "hand_l", "hand_r", "foot_l", "foot_r")
+
+
+@dataclass(frozen=True, eq=False)
+class RigRoles:
+    """Which joints of a rig play the parts the fit needs.
+
+    Attributes
+    ----------
+    root, head, hand_l, hand_r, foot_l, foot_r : int
+        Joint indices (``head`` is the head joint, ``hand_*`` the wrists,
+        ``foot_*`` the ankles). ``_l`` is the character's left (+X).
+    chain : tuple of str, length j
+        For each joint, one of :data:`CHAINS`.
+    """
+
+    root: int
+    head: int
+    hand_l: int
+    hand_r: int
+    foot_l: int
+    foot_r: int
+    chain: tuple
+
+    def __post_init__(self):
+        for name in ROLE_NAMES:
+            _set(self, name, int(getattr(self, name)))
+        chain = tuple(str(c) for c in self.chain)
+        bad = sorted(set(chain) - set(CHAINS))
+        if bad:
+            raise ValueError(f"RigRoles.chain has unknown labels {bad}; expected some of {CHAINS}")
+        _set(self, "chain", chain)
+
+    def as_dict(self) -> dict:
+        """Role name -> joint index."""
+        return {name: getattr(self, name) for name in ROLE_NAMES}
+
+
+@dataclass(frozen=True, eq=False)
+class Rig:
+    """An animation rig in its rest pose.
+
+    Attributes
+    ----------
+    names : tuple of str, length j
+        Joint names, unique.
+    parents : (j,) int64
+        Index of each joint's parent, -1 for the root. Parents come before
+        their children.
+    positions : (j, 3) float64
+        World-space rest positions of the joints.
+    end_sites : (j, 3) float64
+        World position of each joint's end site (BVH ``End Site``, a leaf
+        bone's tail); NaN rows where a joint has none.
+    channels : tuple of tuple of str, length j
+        BVH channel names of each joint; kept so a BVH round-trips.
+    units : str
+        Length unit of the positions ("m", "cm", ... or "" when unknown).
+    roles : RigRoles or None
+        Filled by :func:`autorig_warp.io.roles.find_roles` when known.
+    """
+
+    names: tuple
+    parents: np.ndarray
+    positions: np.ndarray
+    end_sites: np.ndarray | None = None
+    channels: tuple | None = None
+    units: str = ""
+    roles: RigRoles | None = None
+
+    def __post_init__(self):
+        names = tuple(str(n) for n in self.names)
+        _set(self, "names", names)
+        j = len(names)
+        if len(set(names)) != j:
+            dup = sorted({n for n in names if names.count(n) > 1})
+            raise ValueError(f"Rig joint names must be unique, repeated: {dup}")
+        _set(self, "parents", _frozen_array(self.parents, np.int64, "Rig.parents", (j,)))
+        _set(self, "positions", _frozen_array(self.positions, np.float64, "Rig.positions", (j, 3)))
+        ends = np.full((j, 3), np.nan) if self.end_sites is None else self.end_sites
+        _set(self, "end_sites", _frozen_array(ends, np.float64, "Rig.end_sites", (j, 3)))
+        for i, p in enumerate(self.parents):
+            if not (-1 <= p < i):
+                raise ValueError(
+                    f"Rig.parents[{i}] = {p} for joint {names[i]!r}: parents must come before their children (or be -1)"
+                )
+        if j and (self.parents == -1).sum() != 1:
+            raise ValueError(f"Rig must have exactly one root (parent -1), found {(self.parents == -1).sum()}")
+        if not np.all(np.isfinite(self.positions)):
+            raise ValueError("Rig.positions must be finite")
+        if self.channels is None:
+            chans = tuple(
+                ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
+                if p < 0
+                else ("Zrotation", "Xrotation", "Yrotation")
+                for p in self.parents
+            )
+        else:
+            chans = tuple(tuple(str(c) for c in cs) for cs in self.channels)
+            if len(chans) != j:
+                raise ValueError(f"Rig.channels must have one entry per joint ({j}), got {len(chans)}")
+        _set(self, "channels", chans)
+        if self.roles is not None and len(self.roles.chain) != j:
+            raise ValueError(f"Rig.roles.chain must have one entry per joint ({j}), got {len(self.roles.chain)}")
+        _set(self, "units", str(self.units))
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def index(self, name: str) -> int:
+        """Index of the joint called ``name``; ``KeyError`` naming it if absent."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f"rig has no joint named {name!r}") from None
+
+    def children(self, i: int) -> list:
+        """Indices of the direct children of joint ``i``."""
+        return [int(c) for c in np.flatnonzero(self.parents == i)]
+
+    def replace(self, **changes) -> "Rig":
+        """A copy with some fields changed (the record itself stays frozen)."""
+        fields = dict(
+            names=self.names,
+            parents=self.parents,
+            positions=self.positions,
+            end_sites=self.end_sites,
+            channels=self.channels,
+            units=self.units,
+            roles=self.roles,
+        )
+        fields.update(changes)
+        return Rig(**fields)
