@@ -23,6 +23,12 @@ __all__ = [
     "RigRoles",
     "CHAINS",
     "ROLE_NAMES",
+    "SkeletonGraph",
+    "Landmarks",
+    "FitResult",
+    "END",
+    "FLOW",
+    "INTERNAL",
 ]
 
 
@@ -339,3 +345,151 @@ class Rig:
         )
         fields.update(changes)
         return Rig(**fields)
+
+
+#: Point kinds of a skeleton graph (§4.1), by their number of 26-neighbours.
+END, FLOW, INTERNAL = 1, 2, 3
+
+
+@dataclass(frozen=True, eq=False)
+class SkeletonGraph:
+    """The skeleton as a graph of voxels (§4.1, §4.3).
+
+    Only the main 26-component of the skeleton is kept (the others are counted
+    in ``dropped_components``); short spurs are pruned and loops broken first,
+    so the graph is a tree.
+
+    Attributes
+    ----------
+    points : (p, 3) int64
+        Voxel indices of the graph's points on the grid lattice.
+    positions : (p, 3) float64
+        World positions of their centres.
+    kind : (p,) uint8
+        END (1 neighbour), FLOW (2) or INTERNAL (> 2), counted on ``edges``.
+    edges : (e, 2) int64
+        Pairs of 26-adjacent points, ``i < j``.
+    merged : (p,) int64
+        For an internal point, the internal point it was merged into (§4.3:
+        internal points closer than the merge distance collapse onto the one
+        with the most neighbours); -1 for end and flow points.
+    junctions : (q,) int64
+        The merged internal points that remain (each ``merged[i] == i``).
+    branches : tuple of (n_i,) int64 arrays
+        Ordered point paths between key points (end points and junctions),
+        both ends included.
+    origin : (3,) float64
+    pitch : float
+    dropped_components : int
+        Skeleton components other than the main one, dropped.
+    pruned_spurs : int
+        Branches from a junction to an end point shorter than the spur length,
+        removed.
+    loops_broken : int
+        Edges removed to make the graph a tree.
+    """
+
+    points: np.ndarray
+    positions: np.ndarray
+    kind: np.ndarray
+    edges: np.ndarray
+    merged: np.ndarray
+    junctions: np.ndarray
+    branches: tuple
+    origin: np.ndarray
+    pitch: float
+    dropped_components: int = 0
+    pruned_spurs: int = 0
+    loops_broken: int = 0
+
+    def __post_init__(self):
+        _set(self, "points", _frozen_array(self.points, np.int64, "SkeletonGraph.points", (None, 3)))
+        p = len(self.points)
+        _set(self, "positions", _frozen_array(self.positions, np.float64, "SkeletonGraph.positions", (p, 3)))
+        _set(self, "kind", _frozen_array(self.kind, np.uint8, "SkeletonGraph.kind", (p,)))
+        _set(self, "edges", _frozen_array(np.reshape(self.edges, (-1, 2)), np.int64, "SkeletonGraph.edges", (None, 2)))
+        _set(self, "merged", _frozen_array(self.merged, np.int64, "SkeletonGraph.merged", (p,)))
+        _set(self, "junctions", _frozen_array(self.junctions, np.int64, "SkeletonGraph.junctions", (None,)))
+        _set(self, "branches", tuple(_frozen_array(b, np.int64, "SkeletonGraph.branches[i]", (None,)) for b in self.branches))
+        _set(self, "origin", _frozen_array(self.origin, np.float64, "SkeletonGraph.origin", (3,)))
+        _set(self, "pitch", float(self.pitch))
+        if len(self.edges) and (self.edges.min() < 0 or self.edges.max() >= p):
+            raise ValueError(f"SkeletonGraph.edges must index the {p} points")
+
+    @property
+    def ends(self) -> np.ndarray:
+        """(k,) int64: indices of the end points."""
+        return np.flatnonzero(self.kind == END)
+
+
+@dataclass(frozen=True, eq=False)
+class Landmarks:
+    """The skeleton points matched to the rig's root and limb ends (§4.4).
+
+    Attributes
+    ----------
+    root : (3,) float64
+        Gravity centre of the filled voxels (§4.2).
+    head, hand_l, hand_r, foot_l, foot_r : (3,) float64
+        World positions of the matched skeleton end points (``_l`` = the
+        character's left, +X).
+    index : dict
+        Role name -> index of the point in the SkeletonGraph.
+    octant : dict
+        Role name -> the octant label it was taken from (e.g. "Q1-1").
+    box : (2, 3) float64
+        The skeleton's axis-aligned bounding box the octants split.
+    """
+
+    root: np.ndarray
+    head: np.ndarray
+    hand_l: np.ndarray
+    hand_r: np.ndarray
+    foot_l: np.ndarray
+    foot_r: np.ndarray
+    index: dict = field(default_factory=dict)
+    octant: dict = field(default_factory=dict)
+    box: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
+
+    def __post_init__(self):
+        for name in ROLE_NAMES:
+            _set(self, name, _frozen_array(getattr(self, name), np.float64, f"Landmarks.{name}", (3,)))
+        _set(self, "box", _frozen_array(self.box, np.float64, "Landmarks.box", (2, 3)))
+        _set(self, "index", dict(self.index))
+        _set(self, "octant", dict(self.octant))
+
+    def as_dict(self) -> dict:
+        """Role name -> (3,) position."""
+        return {name: getattr(self, name) for name in ROLE_NAMES}
+
+
+@dataclass(frozen=True, eq=False)
+class FitResult:
+    """Everything :func:`autorig_warp.fit_rig` made, stage by stage.
+
+    Attributes
+    ----------
+    rig : Rig
+        The fitted rig, in the mesh's frame and units.
+    template : Rig
+        The rig that was fitted, as given.
+    scaled : Rig
+        The template after scaling in parts (§5.1), before joint adjustment.
+    mesh, grid, skeleton, graph, landmarks
+        The intermediate records of each stage.
+    timings : dict
+        Stage name -> seconds.
+    settings : dict
+        The options the fit ran with.
+    """
+
+    rig: Rig
+    template: Rig
+    scaled: Rig
+    mesh: Mesh
+    grid: VoxelGrid
+    skeleton: SkeletonVoxels
+    graph: SkeletonGraph
+    landmarks: Landmarks
+    timings: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)

@@ -1,0 +1,37 @@
+"""Write files so that a failure leaves nothing half-written behind."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+__all__ = ["atomic_path"]
+
+
+@contextmanager
+def atomic_path(path):
+    """Yield a temporary path next to ``path``; on success it replaces ``path``.
+
+    On any exception the temporary file is removed and ``path`` is untouched.
+    The temporary lives in the same folder so that ``os.replace`` is a rename.
+
+    Examples
+    --------
+    >>> with atomic_path(tmp_path / "grid.npz") as tmp:   # doctest: +SKIP
+    ...     with open(tmp, "wb") as f:
+    ...         np.savez(f, labels=labels)
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
