@@ -1,0 +1,129 @@
+"""fit_rig(): every stage chained, timed, and kept for figures and notebooks."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .types import FitResult, Mesh, Rig
+
+__all__ = ["fit_rig", "default_template"]
+
+
+def default_template() -> Rig:
+    """The bundled template: the mixamo rig of the neutral anny body, T-pose, metres."""
+    from .data import TEMPLATE_RIG, data_path
+    from .io.rig import load_rig
+
+    return load_rig(data_path(TEMPLATE_RIG))
+
+
+def fit_rig(
+    mesh,
+    rig=None,
+    *,
+    resolution: int = 150,
+    order: str = "paper",
+    up: str = "y",
+    device: str = "cpu",
+) -> FitResult:
+    """Fit a rig to a mesh: §2 voxelize, §3 thin, §4 graph and correspondence,
+    §5 scaling in parts and joint adjustment.
+
+    Parameters
+    ----------
+    mesh : Mesh or path
+        A human-like mesh standing upright (a path is read with
+        :func:`~autorig_warp.io.mesh.load_mesh` and ``up``).
+    rig : Rig or path, optional
+        The rig to fit; default the bundled mixamo template.
+    resolution : int
+        Voxels along the height (the paper: 100-200, best 121-149).
+    order : {"paper", "distance"}
+        Candidate order of the thinning (see :func:`~autorig_warp.thin.thin`).
+    up : str
+        Up axis of a mesh given as a path.
+    device : str
+        Warp device for the kernels.
+
+    Returns
+    -------
+    FitResult
+        ``rig`` is the fitted rig in the mesh file's own frame and units (the
+        other records are in the +Y-up frame the stages work in); every
+        intermediate record and each stage's time (s) are kept.
+
+    Raises
+    ------
+    InputError
+        Bad input; :class:`~autorig_warp.errors.FitError` (a subclass) when a
+        stage cannot find what it needs, with a message saying which.
+    """
+    from .correspond import correspond
+    from .fit import adjust_joints, scale_in_parts
+    from .graph import skeleton_graph
+    from .io.mesh import load_mesh
+    from .io.rig import load_rig
+    from .io.roles import find_roles
+    from .thin import thin
+    from .voxelize import voxelize
+
+    timings = {}
+    clock = time.perf_counter
+
+    t = clock()
+    if isinstance(mesh, (str, Path)):
+        mesh = load_mesh(mesh, up=up)
+    elif not isinstance(mesh, Mesh):
+        raise InputError(f"fit_rig() needs a Mesh or a mesh file path, got {type(mesh).__name__}")
+    if rig is None:
+        template = default_template()
+    elif isinstance(rig, (str, Path)):
+        template = load_rig(rig)
+    elif isinstance(rig, Rig):
+        template = rig
+    else:
+        raise InputError(f"fit_rig() needs a Rig or a rig file path, got {type(rig).__name__}")
+    if template.roles is None:
+        template = template.replace(roles=find_roles(template))
+    timings["load"] = clock() - t
+
+    t = clock()
+    grid = voxelize(mesh, resolution, device=device)
+    timings["voxelize"] = clock() - t
+    t = clock()
+    skeleton = thin(grid, order=order, device=device)
+    timings["thin"] = clock() - t
+    t = clock()
+    graph = skeleton_graph(skeleton)
+    timings["graph"] = clock() - t
+    t = clock()
+    landmarks = correspond(graph, grid)
+    timings["correspond"] = clock() - t
+    t = clock()
+    scaled = scale_in_parts(template, landmarks)
+    timings["scale"] = clock() - t
+    t = clock()
+    fitted = adjust_joints(scaled, graph)
+    timings["adjust"] = clock() - t
+
+    if not np.allclose(mesh.to_source, np.eye(3)):
+        # the stages work +Y up; the user gets the rig in the file's own frame
+        rot = mesh.to_source
+        fitted = fitted.replace(positions=fitted.positions @ rot.T, end_sites=fitted.end_sites @ rot.T)
+    settings = dict(resolution=resolution, order=order, device=device, method="paper", mesh=mesh.name)
+    return FitResult(
+        rig=fitted,
+        template=template,
+        scaled=scaled,
+        mesh=mesh,
+        grid=grid,
+        skeleton=skeleton,
+        graph=graph,
+        landmarks=landmarks,
+        timings=timings,
+        settings=settings,
+    )
