@@ -1,6 +1,7 @@
 """The ``autorig`` command.
 
     autorig demo --out DIR                      rig a bundled body, write rig and figures
+    autorig fit MESH [--rig RIG] --out DIR [--resolution R] [--figures]
     autorig voxelize MESH --resolution R --out GRID.npz
     autorig skeleton MESH --resolution R --out SKEL.npz
 
@@ -56,6 +57,47 @@ def _cmd_skeleton(args) -> int:
     return 0
 
 
+def _write_fit(result, out: Path) -> list:
+    """Write rig.json (rig, landmarks, timings, settings) and rig.bvh into
+    ``out``, each atomically; the folder is made only now, after the fit."""
+    import json
+
+    from .io.atomic import atomic_path
+    from .io.rig import rig_to_json, save_rig
+
+    out.mkdir(parents=True, exist_ok=True)
+    doc = rig_to_json(result.rig)
+    marks = result.landmarks
+    doc["landmarks"] = {
+        name: {"position": [float(v) for v in pos], "octant": marks.octant.get(name)}
+        for name, pos in marks.as_dict().items()
+    }
+    doc["timings_s"] = {k: round(float(v), 6) for k, v in result.timings.items()}
+    doc["settings"] = result.settings
+    with atomic_path(out / "rig.json") as tmp:
+        tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    save_rig(result.rig, out / "rig.bvh")
+    return [out / "rig.json", out / "rig.bvh"]
+
+
+def _cmd_fit(args) -> int:
+    from .pipeline import fit_rig
+
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"{args.out}: --out must be a folder, and this is a file")
+    result = fit_rig(args.mesh, args.rig, resolution=args.resolution, order=args.order, up=args.up)
+    written = _write_fit(result, args.out)
+    if args.figures:
+        from . import viz
+
+        written += viz.stage_figures(result=result, folder=args.out)
+    total = sum(result.timings.values())
+    print(f"fitted {len(result.rig)} joints to {Path(args.mesh).name} at R={args.resolution} in {total:.3f} s")
+    for f in written:
+        print(f"  wrote {f}")
+    return 0
+
+
 def _cmd_demo(args) -> int:
     from . import viz
     from .data import BODIES, data_path
@@ -97,6 +139,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--order", default="paper", choices=("paper", "distance"))
     p.add_argument("--out", "-o", type=Path, required=True)
     p.set_defaults(func=_cmd_skeleton)
+
+    p = sub.add_parser("fit", help="fit a rig to a mesh; writes DIR/rig.json and DIR/rig.bvh")
+    mesh_args(p)
+    p.add_argument("--rig", type=Path, default=None, help="rig to fit (.bvh or .json; default: the bundled mixamo template)")
+    p.add_argument("--out", "-o", type=Path, required=True, help="output folder")
+    p.add_argument("--order", default="paper", choices=("paper", "distance"), help="thinning candidate order")
+    p.add_argument("--figures", action="store_true", help="also write a PNG figure of every stage")
+    p.set_defaults(func=_cmd_fit)
 
     p = sub.add_parser("demo", help="run the pipeline on a bundled body and write its outputs and figures")
     p.add_argument("--out", "-o", type=Path, default=Path("out/demo"))
