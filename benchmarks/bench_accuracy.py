@@ -1,0 +1,231 @@
+"""Accuracy of the fit against ground-truth joints, next to the naive baseline.
+
+For every body of a folder (by default the bundled ones; the dev set with
+``--folder ../shared/data/bodies_dev``) whose pose passes ``--poses``:
+
+- ``fit``: ``autorig_warp.fit_rig(mesh, template, resolution=R)`` (§2-§5);
+- ``scaled``: the fit's rig after §5.1 scaling in parts, before §5.2 joint
+  adjustment (``FitResult.scaled``), so that a reader sees which stage gains
+  or loses accuracy;
+- ``baseline``: :func:`autorig_warp.evaluate.naive_baseline`, the template
+  scaled uniformly by height, standing on the mesh's floor, centred on its
+  bounding box in x and z (the paper's "naive solution", §5).
+
+Each is scored by :func:`autorig_warp.evaluate.evaluate`: the distance of each
+joint to the ground truth (the body JSON's top-level mixamo ``joints``) in %
+of the body's height (the JSON's ``"height"``); the headline number is the
+mean over the 22 core joints (``CORE_JOINTS``: no fingers). Printed: per body
+the core means and fit / baseline; the means over bodies; the per-joint means
+over bodies of the core joints, worst first. A body whose fit raises is a
+failure: its message is printed and it is left out of the fit means (the
+baseline means are given both over all bodies and over the fitted ones).
+
+When ``autorig_warp.pipeline`` cannot be imported (the pipeline is not there
+yet), only the baseline is measured, and the script says so.
+
+    python benchmarks/bench_accuracy.py                                   # bundled bodies, T pose
+    python benchmarks/bench_accuracy.py --folder ../shared/data/bodies_dev --resolution 150
+    python benchmarks/bench_accuracy.py --folder ../shared/data/bodies_dev --poses T A --csv out/acc.csv
+
+``--baseline-center origin`` puts the template's origin (x = z = 0, its pelvis)
+instead of its joints' bounding-box centre on the mesh's bounding-box centre:
+a weaker baseline (about 2.8 % instead of 1.9 % on the dev T-pose bodies),
+because the rig's origin is not where the body's box centre is in z.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from autorig_warp.data import TEMPLATE_RIG, data_path
+from autorig_warp.evaluate import CORE_JOINTS, evaluate, mean_by_joint, naive_baseline, recorded_height
+from autorig_warp.io.mesh import SUFFIXES, load_mesh
+from autorig_warp.io.rig import load_rig
+
+
+def find_bodies(folder: Path) -> list:
+    """(name, pose, mesh path, truth path) of the bodies in ``folder``.
+
+    The bodies of ``manifest.json`` when there is one, else every ``NAME.json``
+    with a mesh ``NAME.<suffix>`` beside it. The pose comes from the manifest,
+    else the body JSON's ``"pose"``, else "?".
+    """
+    manifest = folder / "manifest.json"
+    poses = {}
+    if manifest.is_file():
+        entries = json.loads(manifest.read_text())["bodies"]
+        names = [b["name"] for b in entries]
+        poses = {b["name"]: b.get("pose") for b in entries}
+    else:
+        names = sorted(p.stem for p in folder.glob("*.json") if not p.stem.startswith("template"))
+    bodies = []
+    for name in names:
+        truth = folder / f"{name}.json"
+        mesh = next((folder / f"{name}{s}" for s in SUFFIXES if (folder / f"{name}{s}").is_file()), None)
+        if mesh is None or not truth.is_file():
+            continue
+        pose = poses.get(name) or json.loads(truth.read_text()).get("pose") or "?"
+        bodies.append((name, str(pose), mesh, truth))
+    return bodies
+
+
+def load_fit_rig():
+    """``fit_rig``, or None and the reason it cannot be imported."""
+    try:
+        import autorig_warp.pipeline as pipeline
+
+        return pipeline.fit_rig, ""
+    except Exception as exc:  # noqa: BLE001 - any import failure means "not available"
+        return None, f"{type(exc).__name__}: {exc}"
+
+
+def one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0] if text else ''}"
+
+
+def ratio(a: float, b: float) -> float:
+    return a / b if np.isfinite(a) and np.isfinite(b) and b > 0 else float("nan")
+
+
+def fmt(value: float, width: int = 7, digits: int = 2) -> str:
+    return f"{'-':>{width}}" if value is None or not np.isfinite(value) else f"{value:{width}.{digits}f}"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--folder", type=Path, default=data_path(), help="bodies: NAME.ply + NAME.json (default: bundled)")
+    parser.add_argument("--resolution", type=int, default=150, help="voxels along the height (default 150)")
+    parser.add_argument("--poses", nargs="+", default=["T"], help="poses to include, e.g. T A, or 'all' (default T)")
+    parser.add_argument("--method", default=None, help="passed to fit_rig as method= (default: the library's)")
+    parser.add_argument("--device", default=None, help="passed to fit_rig as device= (default: the library's, cpu)")
+    parser.add_argument("--template", type=Path, default=data_path(TEMPLATE_RIG), help="rig to fit (default: bundled)")
+    parser.add_argument("--baseline-center", choices=("bbox", "origin"), default="bbox",
+                        help="template point put on the mesh's bbox centre (x, z): its joints' bbox centre "
+                        "(default) or its origin x = z = 0 (the pelvis, for the bundled template)")
+    parser.add_argument("--csv", type=Path, default=None, help="write every joint error to this CSV file")
+    args = parser.parse_args(argv)
+
+    if not args.folder.is_dir():
+        print(f"error: {args.folder} is not a folder", file=sys.stderr)
+        return 2
+    template = load_rig(args.template)
+    template_json = args.template.with_suffix(".json")
+    template_height = recorded_height(template_json)
+    all_bodies = find_bodies(args.folder)
+    keep = {p.upper() for p in args.poses}
+    bodies = [b for b in all_bodies if "ALL" in keep or b[1].upper() in keep]
+    skipped = [f"{b[0]} ({b[1]})" for b in all_bodies if b not in bodies]
+    if not bodies:
+        print(f"error: no bodies with pose in {args.poses} in {args.folder}", file=sys.stderr)
+        return 2
+
+    fit_rig, why_not = load_fit_rig()
+    print("Accuracy: joint distance to the ground truth in % of body height (truth JSON 'height')")
+    print(f"  bodies    {args.folder} ({len(bodies)} with pose {' '.join(args.poses)}"
+          + (f"; skipped {', '.join(skipped)})" if skipped else ")"))
+    print(f"  template  {args.template} ({len(template)} joints), height "
+          + (f"{template_height} from {template_json.name}" if template_height else "= its joints' extent"))
+    print(f"  joints    core mean over the 22 core joints: {' '.join(CORE_JOINTS)}")
+    center = None if args.baseline_center == "bbox" else (0.0, 0.0)
+    print("  baseline  template x (mesh height / template height), floor to floor, "
+          + ("its joints' bbox centre" if center is None else "its origin x = z = 0") + " to the mesh's bbox centre (x, z)")
+    if fit_rig is None:
+        print(f"  fit       NOT AVAILABLE: import autorig_warp.pipeline failed ({why_not}); baseline only")
+    else:
+        extra = "".join(f", {k}={getattr(args, k)!r}" for k in ("method", "device") if getattr(args, k) is not None)
+        print(f"  fit       fit_rig(mesh, template, resolution={args.resolution}{extra})"
+              + ("" if args.method else "  (library's default method)"))
+        print("  scaled    the fit after §5.1 scaling in parts, before §5.2 adjustment (FitResult.scaled)")
+    print()
+
+    results = {"fit": {}, "scaled": {}, "baseline": {}}
+    poses = {}
+    header = f"{'body':<28} {'pose':>4} {'fit %':>7} {'scaled %':>8} {'base %':>7} {'fit/base':>8} {'fit s':>6}  status"
+    print(header)
+    print("-" * len(header))
+    for name, pose, mesh_path, truth_path in bodies:
+        poses[name] = pose
+        mesh = load_mesh(mesh_path)
+        truth = load_rig(truth_path)
+        height = recorded_height(truth_path)
+        base = naive_baseline(template, mesh, template_height=template_height, template_center=center)
+        results["baseline"][name] = evaluate(base, truth, height=height, label=name)
+        status, seconds = "baseline only", float("nan")
+        if fit_rig is not None:
+            kwargs = {"resolution": args.resolution}
+            for option in ("method", "device"):
+                if getattr(args, option) is not None:
+                    kwargs[option] = getattr(args, option)
+            start = time.perf_counter()
+            try:
+                fitted = fit_rig(mesh, template, **kwargs)
+            except Exception as exc:  # noqa: BLE001 - any failure of the fit is reported, not fatal
+                status = f"FAILED {one_line(exc)}"
+            else:
+                seconds = time.perf_counter() - start
+                status = "ok"
+                results["fit"][name] = evaluate(fitted.rig, truth, height=height, label=name)
+                scaled = getattr(fitted, "scaled", None)
+                if scaled is not None:
+                    results["scaled"][name] = evaluate(scaled, truth, height=height, label=name)
+        fit_e, sc_e, base_e = (results[k].get(name) for k in ("fit", "scaled", "baseline"))
+        fit_c = fit_e.core_mean if fit_e else float("nan")
+        print(f"{name:<28} {pose:>4} {fmt(fit_c)} {fmt(sc_e.core_mean if sc_e else None, 8)} "
+              f"{fmt(base_e.core_mean)} {fmt(ratio(fit_c, base_e.core_mean), 8, 3)} {fmt(seconds, 6, 1)}  {status}")
+        missing = sorted(set(fit_e.core_missing if fit_e else ()) | set(base_e.core_missing))
+        if missing:
+            print(f"{'':<28}      core joints not matched: {', '.join(missing)}")
+
+    fitted_names = list(results["fit"])
+    base_all = [e.core_mean for e in results["baseline"].values()]
+    print("-" * len(header))
+    print(f"baseline core mean over {len(base_all)} bodies: {np.mean(base_all):.3f} %  "
+          f"(all joints {np.mean([e.mean for e in results['baseline'].values()]):.3f} %, "
+          f"max {max(e.max for e in results['baseline'].values()):.2f} %)")
+    if fit_rig is not None:
+        print(f"fit succeeded on {len(fitted_names)}/{len(bodies)} bodies")
+    if fitted_names:
+        fit_c = [results["fit"][n].core_mean for n in fitted_names]
+        base_c = [results["baseline"][n].core_mean for n in fitted_names]
+        print(f"fit core mean over {len(fitted_names)} fitted bodies: {np.mean(fit_c):.3f} %  "
+              f"(all joints {np.mean([results['fit'][n].mean for n in fitted_names]):.3f} %, "
+              f"max {max(results['fit'][n].max for n in fitted_names):.2f} %)")
+        if results["scaled"]:
+            print(f"scaled (§5.1 only) core mean: {np.mean([e.core_mean for e in results['scaled'].values()]):.3f} %")
+        print(f"baseline core mean over the same bodies: {np.mean(base_c):.3f} %")
+        print(f"fit / baseline: mean of per-body ratios {np.mean(np.divide(fit_c, base_c)):.3f}, "
+              f"ratio of means {np.mean(fit_c) / np.mean(base_c):.3f}  (< 1: the fit beats the baseline)")
+
+    columns = [k for k in ("fit", "scaled", "baseline") if results[k]]
+    per_joint = {k: mean_by_joint(results[k].values()) for k in columns}
+    order = list(per_joint[columns[0]])  # worst first by the first column (fit when there is one)
+    print()
+    print(f"per-joint mean over bodies (core joints, % of height), worst first by {columns[0]}:")
+    print(f"  {'joint':<14}" + "".join(f" {k:>9}" for k in columns))
+    for joint in order:
+        print(f"  {joint:<14}" + "".join(f" {fmt(per_joint[k].get(joint, float('nan')), 9)}" for k in columns))
+
+    if args.csv is not None:
+        args.csv.parent.mkdir(parents=True, exist_ok=True)
+        with open(args.csv, "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(["body", "pose", "method", "joint", "core", "distance", "percent", "height"])
+            for method in columns:
+                for name, e in results[method].items():
+                    core = set(e.core)
+                    for joint, d, p in zip(e.names, e.distance, e.percent):
+                        writer.writerow([name, poses[name], method, joint, int(joint in core), f"{d:.6g}", f"{p:.6g}", e.height])
+        print(f"\nwrote {args.csv}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
