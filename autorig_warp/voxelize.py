@@ -1,0 +1,290 @@
+"""§2 Model voxelization: a triangle mesh to a labelled voxel grid.
+
+The paper's three steps, one function each:
+
+1. Space voxelization (:func:`grid_for`): a box around the mesh cut into cubic
+   voxels, ``R`` of them along the height axis.
+2. Mesh voxelization (Warp kernels in :mod:`autorig_warp.kernels.voxel`): every
+   voxel a triangle passes through becomes surface (label 1). The paper paints
+   triangles with a 3D midpoint-line algorithm; we use an exact triangle/box
+   overlap test instead, which is conservative (no voxel a triangle crosses is
+   missed) and still parallel per triangle.
+3. Filling (:func:`fill_interior`): empty voxels the outside cannot reach become
+   filled (label 2).
+
+Precision: the kernels work in float64 grid coordinates. Float32 would put
+grid coordinates of up to ~1026 on a lattice of 6e-5 voxel (its spacing between
+512 and 1024), 60 times the surface tolerance, so whether a triangle near a
+voxel face marks the voxel would depend on rounding; in float64 the rounding is
+~1e-13 voxel and the tolerance alone decides. Float64 costs nothing on the CPU
+and little on data-centre GPUs; the kernel is not the bottleneck either way.
+"""
+
+from __future__ import annotations
+
+import numbers
+from typing import NamedTuple
+
+import numpy as np
+
+from .errors import InputError
+from .types import Mesh, VoxelGrid
+
+__all__ = ["voxelize", "grid_for", "fill_interior", "estimate_bytes", "GridSpec"]
+
+#: Allowed values of ``resolution`` (voxels along the height axis), inclusive.
+RESOLUTION_RANGE = (16, 1024)
+
+#: Largest memory (bytes) :func:`voxelize` may use; larger grids are refused.
+MAX_BYTES = 4 * 2**30
+
+#: A voxel is surface when a triangle meets its box grown by this much on every
+#: side, in voxels (1e-6 of the pitch). It makes a triangle lying exactly on a
+#: voxel face mark the voxels on both sides, whatever the rounding of its
+#: coordinates (float64 rounding is ~1e-13 voxel), and it admits voxels the
+#: surface misses by at most this distance.
+SURFACE_TOL = 1e-6
+
+# Peak bytes per voxel: the device labels (1), their host copy (1, shared with
+# the device array on the CPU, counted anyway), the empty mask (1), the
+# component labels of scipy.ndimage.label (4, int32), a boolean temporary (1),
+# and the copy VoxelGrid makes (1); rounded up.
+_BYTES_PER_VOXEL = 10
+# Per face: the (3, 3) float64 corners in grid coordinates on the host, their
+# gather temporary and their device copy (3 x 72), counts and their scan (2 x 8).
+_BYTES_PER_FACE = 3 * 72 + 2 * 8
+
+# Launch dimensions are int32 in Warp.
+_MAX_WORK_ITEMS = 2**31 - 1
+
+
+class GridSpec(NamedTuple):
+    """Where a voxel grid lies in the mesh's frame.
+
+    Attributes
+    ----------
+    origin : (3,) float64
+        World position of the corner of voxel (0, 0, 0).
+    pitch : float
+        Edge length of the cubic voxels.
+    shape : tuple of 3 int
+        Voxels along X, Y, Z, the one-voxel margin included.
+    """
+
+    origin: np.ndarray
+    pitch: float
+    shape: tuple
+
+
+def _check_resolution(resolution) -> int:
+    if isinstance(resolution, (bool, np.bool_)) or not isinstance(resolution, numbers.Integral):
+        raise InputError(
+            f"resolution must be an int in [{RESOLUTION_RANGE[0]}, {RESOLUTION_RANGE[1]}], "
+            f"got {resolution!r} ({type(resolution).__name__})"
+        )
+    lo, hi = RESOLUTION_RANGE
+    if not lo <= resolution <= hi:
+        raise InputError(f"resolution must be in [{lo}, {hi}] voxels along the height, got {resolution}")
+    return int(resolution)
+
+
+def _check_mesh(mesh) -> None:
+    if not isinstance(mesh, Mesh):
+        raise InputError(f"mesh must be an autorig_warp.types.Mesh, got {type(mesh).__name__}")
+    if len(mesh.faces) == 0:
+        raise InputError(f"{mesh.name}: the mesh has no faces ({len(mesh.vertices)} vertices); nothing to voxelize")
+
+
+def grid_for(mesh: Mesh, resolution: int = 150) -> GridSpec:
+    """The grid :func:`voxelize` uses for ``mesh`` (§2, step 1: space voxelization).
+
+    The grid is the mesh's bounding box with one empty voxel of margin on
+    every side. Voxels are cubes of ``pitch = height / resolution``, so exactly
+    ``resolution`` voxels span the height (Y) and ``shape[1] == resolution + 2``.
+    Along X and Z the box is rounded up to whole voxels (at least one) and the
+    mesh is centred in it, so a left-right symmetric body gets a symmetric grid.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        In the canonical +Y-up frame. Only vertices used by faces count.
+    resolution : int
+        Voxels along the height, in ``RESOLUTION_RANGE``.
+
+    Returns
+    -------
+    GridSpec
+        ``origin`` (3,) float64, ``pitch`` float, ``shape`` (3,) tuple of int.
+
+    Raises
+    ------
+    InputError
+        If ``resolution`` is not an int in range, the mesh has no faces, or its
+        height is zero.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from autorig_warp.types import Mesh
+    >>> tet = Mesh([[0, 0, 0], [1, 0, 0], [0, 2, 0], [0, 0, 1]], [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    >>> spec = grid_for(tet, 16)
+    >>> spec.shape, spec.pitch
+    ((10, 18, 10), 0.125)
+    """
+    resolution = _check_resolution(resolution)
+    _check_mesh(mesh)
+    # = mesh.bounds, without its np.unique (4 ms on a 27k-face body)
+    used = np.zeros(len(mesh.vertices), bool)
+    used[mesh.faces.ravel()] = True
+    lo, hi = mesh.vertices[used].min(axis=0), mesh.vertices[used].max(axis=0)
+    height = float(hi[1] - lo[1])
+    if not height > 0:
+        raise InputError(
+            f"{mesh.name}: the mesh has zero height (all vertices at y = {lo[1]:g}); "
+            "the grid is sized by the height along +Y"
+        )
+    pitch = height / resolution
+    extent = (hi - lo) / pitch
+    # the 1e-9 keeps an extent of a whole number of voxels from gaining one
+    # through rounding; a mesh poking out by that little is clamped to the
+    # interior by the kernels anyway
+    inner = np.maximum(1, np.ceil(extent - 1e-9)).astype(np.int64)
+    inner[1] = resolution
+    origin = (lo + hi) / 2 - (inner / 2 + 1) * pitch
+    origin[1] = lo[1] - pitch
+    shape = tuple(int(n) + 2 for n in inner)
+    return GridSpec(origin=origin, pitch=pitch, shape=shape)
+
+
+def estimate_bytes(shape, n_faces: int) -> int:
+    """Peak memory :func:`voxelize` needs for a grid of ``shape`` and a mesh
+    of ``n_faces`` triangles (labels, fill working arrays, triangle arrays)."""
+    return int(np.prod(shape, dtype=object)) * _BYTES_PER_VOXEL + int(n_faces) * _BYTES_PER_FACE
+
+
+def fill_interior(labels: np.ndarray) -> np.ndarray:
+    """Label 2 on every empty voxel the outside cannot reach (§2, step 3).
+
+    The outside is the 6-connected component of empty voxels holding voxel
+    (0, 0, 0); the margin guarantees it is empty and that the whole margin
+    belongs to it. Every other empty voxel (the body's interior, and any
+    closed pocket) becomes filled. Paths go through faces only (6-connected),
+    so a surface that is closed in the 26-connected sense, as a conservative
+    voxelization of a closed mesh is, keeps the outside out.
+
+    Parameters
+    ----------
+    labels : (X, Y, Z) uint8
+        0 empty, 1 surface. Modified in place (callers pass their own array).
+
+    Returns
+    -------
+    (X, Y, Z) uint8
+        ``labels``, with 2 on the interior.
+    """
+    from scipy import ndimage  # deferred: importing scipy.ndimage costs ~0.1 s
+
+    components, _ = ndimage.label(labels == 0, structure=ndimage.generate_binary_structure(3, 1))
+    outside = components[0, 0, 0]
+    # component 0 is the surface; every other one but the outside is interior
+    inside = components != outside
+    inside &= components != 0
+    np.copyto(labels, VoxelGrid.FILLED, where=inside)
+    return labels
+
+
+def voxelize(mesh: Mesh, resolution: int = 150, *, device="cpu") -> VoxelGrid:
+    """Voxelize a closed triangle mesh into surface and interior voxels (§2).
+
+    Surface (label 1): every voxel that a triangle meets, tested exactly with
+    the separating-axis theorem (Akenine-Möller) on the voxel's box grown by
+    ``SURFACE_TOL`` (1e-6 voxel): none that a triangle crosses is missed, none
+    farther than that from the surface is marked, and a triangle lying exactly
+    on a voxel face marks the voxels on both sides (except margin voxels, which
+    stay empty). Zero-area triangles mark the voxels their segment or point
+    meets.
+
+    Interior (label 2): the empty voxels not reachable from the margin through
+    empty voxels (6-connected, :func:`fill_interior`); closed pockets inside
+    the mesh are filled too. On a mesh with a hole the result depends on the
+    hole's width: a hole narrower than a voxel is sealed by the surface voxels
+    of its rim (every voxel over the hole also touches the rim), and the
+    interior fills as if the mesh were closed; a hole wide enough for a voxel
+    to pass through untouched (two voxels or more, depending on where it falls
+    on the lattice) lets the outside in, and the interior stays empty.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Closed triangle mesh in the canonical +Y-up frame; not modified.
+    resolution : int, default 150
+        Voxels along the height (Y); the paper finds 121-149 best. In
+        ``RESOLUTION_RANGE`` (16-1024).
+    device : str or warp.context.Device, default "cpu"
+        Where the kernels run ("cpu", "cuda:0", ...).
+
+    Returns
+    -------
+    VoxelGrid
+        ``labels`` (X, Y, Z) uint8 with ``Y == resolution + 2`` (0 empty,
+        1 surface, 2 filled), ``origin`` (3,) float64 (corner of voxel
+        (0, 0, 0)), ``pitch`` float (``mesh.height / resolution``). See
+        :func:`grid_for`.
+
+    Raises
+    ------
+    InputError
+        If ``mesh`` is not a :class:`Mesh`, has no faces or zero height, if
+        ``resolution`` is not an int in range, or if the grid would need more
+        than ``MAX_BYTES`` of memory (the message names the estimate).
+
+    Examples
+    --------
+    >>> from autorig_warp.types import Mesh
+    >>> tet = Mesh([[0, 0, 0], [1, 0, 0], [0, 2, 0], [0, 0, 1]], [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    >>> grid = voxelize(tet, 16)
+    >>> grid.shape
+    (10, 18, 10)
+    >>> bool(grid.surface.any() and grid.filled.any())
+    True
+    """
+    import warp as wp  # deferred: initialising Warp is the first-call cost
+
+    from .kernels import voxel as kernels
+
+    spec = grid_for(mesh, resolution)
+    n_faces = len(mesh.faces)
+    need = estimate_bytes(spec.shape, n_faces)
+    if need > MAX_BYTES:
+        raise InputError(
+            f"{mesh.name}: a {spec.shape[0]} x {spec.shape[1]} x {spec.shape[2]} grid at resolution "
+            f"{resolution} needs about {need / 2**30:.2f} GiB, more than the limit of "
+            f"{MAX_BYTES / 2**30:.2f} GiB (autorig_warp.voxelize.MAX_BYTES); lower the resolution"
+        )
+
+    device = wp.get_device(device)
+    corners = ((mesh.vertices - spec.origin) / spec.pitch)[mesh.faces]  # (m, 3, 3), a new array
+    shape = wp.vec3i(*spec.shape)
+    tol = wp.float64(SURFACE_TOL)
+
+    tris = wp.array(corners, dtype=wp.vec3d, device=device)
+    counts = wp.empty(n_faces, dtype=wp.int64, device=device)
+    wp.launch(kernels.count_items, dim=n_faces, inputs=[tris, shape, tol], outputs=[counts], device=device)
+    ends = wp.empty(n_faces, dtype=wp.int64, device=device)
+    wp.utils.array_scan(counts, ends, inclusive=True)
+    work = int(ends[n_faces - 1 :].numpy()[0])
+    if work > _MAX_WORK_ITEMS:
+        raise InputError(
+            f"{mesh.name}: the triangles need {work} work items at resolution {resolution}, "
+            f"more than one launch can hold ({_MAX_WORK_ITEMS}); lower the resolution"
+        )
+
+    labels = wp.zeros(spec.shape, dtype=wp.uint8, device=device)
+    if work:
+        wp.launch(
+            kernels.mark_surface, dim=work, inputs=[tris, ends, shape, tol], outputs=[labels], device=device
+        )
+    # numpy() synchronises; on the CPU it is a view of Warp's memory, which
+    # fill_interior may modify: nobody else holds that array
+    host = fill_interior(labels.numpy())
+    return VoxelGrid(labels=host, origin=spec.origin, pitch=spec.pitch)
