@@ -91,7 +91,12 @@ class Mesh:
     @property
     def bounds(self) -> np.ndarray:
         """(2, 3) float: min and max corner of the vertices that faces use."""
-        used = self.vertices[np.unique(self.faces)] if len(self.faces) else self.vertices
+        if len(self.faces):
+            used = np.zeros(len(self.vertices), bool)
+            used[self.faces.ravel()] = True  # a mask: np.unique would sort every index
+            used = self.vertices[used]
+        else:
+            used = self.vertices
         return np.stack([used.min(axis=0), used.max(axis=0)])
 
     @property
