@@ -5,44 +5,30 @@ Extracted Skeletons": voxelize the mesh (§2), thin it to a curve skeleton (§3)
 classify skeleton points and match end points to head, hands and feet (§4),
 scale the rig in parts and snap the remaining joints onto the skeleton (§5).
 
-The public functions are imported on first use, so ``import autorig_warp`` stays
-fast and Warp is only initialised by the stages that launch kernels.
+Every stage is one module with one public function, re-exported here. They are
+bound eagerly: were they loaded lazily, importing a submodule first (``from
+autorig_warp.thin import thin_mask``) would leave ``autorig_warp.thin`` naming
+the module instead of the function. Figures (pyvista) stay in
+:mod:`autorig_warp.viz`, imported on demand.
 """
-
-from importlib import import_module
 
 __version__ = "0.1.0"
 
-# public name -> module that defines it
-_API = {
-    "load_mesh": "autorig_warp.io.mesh",
-    "load_rig": "autorig_warp.io.rig",
-    "save_rig": "autorig_warp.io.rig",
-    "find_roles": "autorig_warp.io.roles",
-    "voxelize": "autorig_warp.voxelize",
-    "thin": "autorig_warp.thin",
-    "skeleton_graph": "autorig_warp.graph",
-    "correspond": "autorig_warp.correspond",
-    "scale_in_parts": "autorig_warp.fit",
-    "adjust_joints": "autorig_warp.fit",
-    "fit_rig": "autorig_warp.pipeline",
-    "evaluate": "autorig_warp.evaluate",
-    "data_path": "autorig_warp.data",
-}
+from . import types
+from .correspond import correspond
+from .data import data_path
+from .errors import FitError, InputError
+from .evaluate import evaluate
+from .fit import adjust_joints, scale_in_parts
+from .graph import skeleton_graph
+from .io.mesh import load_mesh
+from .io.rig import load_rig, save_rig
+from .io.roles import find_roles
+from .pipeline import fit_rig
+from .thin import thin
+from .voxelize import voxelize
 
-__all__ = sorted(_API) + ["types", "InputError", "FitError"]
-
-from .errors import FitError, InputError  # noqa: E402
-from . import types  # noqa: E402
-
-
-def __getattr__(name):
-    if name in _API:
-        value = getattr(import_module(_API[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'autorig_warp' has no attribute {name!r}")
-
-
-def __dir__():
-    return __all__
+__all__ = [
+    "load_mesh", "load_rig", "save_rig", "find_roles", "voxelize", "thin", "skeleton_graph", "correspond",
+    "scale_in_parts", "adjust_joints", "fit_rig", "evaluate", "data_path", "types", "InputError", "FitError",
+]

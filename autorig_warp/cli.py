@@ -2,6 +2,7 @@
 
     autorig demo --out DIR                      rig a bundled body, write rig and figures
     autorig fit MESH [--rig RIG] --out DIR [--resolution R] [--figures]
+    autorig eval FITTED TRUTH                   joint error (files, or folders of fits)
     autorig voxelize MESH --resolution R --out GRID.npz
     autorig skeleton MESH --resolution R --out SKEL.npz
 
@@ -101,22 +102,33 @@ def _cmd_fit(args) -> int:
 def _cmd_demo(args) -> int:
     from . import viz
     from .data import BODIES, data_path
-    from .io.mesh import load_mesh
-    from .thin import thin
-    from .voxelize import voxelize
+    from .evaluate import evaluate_files, format_report
+    from .pipeline import fit_rig
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     body = data_path(BODIES[0] + ".ply")
-    mesh = load_mesh(body)
-    grid = voxelize(mesh, args.resolution)
-    skel = thin(grid)
-    _save_npz(out / "grid.npz", labels=grid.labels, origin=grid.origin, pitch=np.float64(grid.pitch))
-    _save_npz(out / "skeleton.npz", mask=skel.mask, origin=skel.origin, pitch=np.float64(skel.pitch))
-    figures = viz.stage_figures(mesh=mesh, grid=grid, skeleton=skel, folder=out)
-    print(f"demo: {body.name} at R={args.resolution}: grid {grid.shape}, {int(skel.mask.sum())} skeleton voxels")
-    for f in [out / "grid.npz", out / "skeleton.npz", *figures]:
+    result = fit_rig(body, resolution=args.resolution)
+    out = Path(args.out)
+    written = _write_fit(result, out)
+    if not args.no_figures:
+        written += viz.stage_figures(result=result, folder=out)
+    errors = evaluate_files(out / "rig.json", data_path(BODIES[0] + ".json"))
+    total = sum(result.timings.values())
+    print(f"demo: fitted the bundled template rig ({len(result.rig)} joints) to {body.name} at R={args.resolution} "
+          f"in {total:.3f} s (stages: " + ", ".join(f"{k} {v:.3f}" for k, v in result.timings.items()) + ")")
+    print(format_report(errors))
+    for f in written:
         print(f"  wrote {f}")
+    return 0
+
+
+def _cmd_eval(args) -> int:
+    from .evaluate import evaluate_files, evaluate_folder, format_report
+
+    fitted, truth = Path(args.fitted), Path(args.truth)
+    if fitted.is_dir() != truth.is_dir():
+        raise InputError(f"eval takes two files or two folders, got {fitted} and {truth}")
+    errors = evaluate_folder(fitted, truth) if fitted.is_dir() else evaluate_files(fitted, truth)
+    print(format_report(errors))
     return 0
 
 
@@ -148,15 +160,42 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--figures", action="store_true", help="also write a PNG figure of every stage")
     p.set_defaults(func=_cmd_fit)
 
-    p = sub.add_parser("demo", help="run the pipeline on a bundled body and write its outputs and figures")
+    p = sub.add_parser("eval", help="joint error of a fitted rig against a ground-truth rig (files or folders)")
+    p.add_argument("fitted", type=Path, help="fitted rig (.json/.bvh) or a folder of fits (NAME/rig.json)")
+    p.add_argument("truth", type=Path, help="ground-truth rig (.json) or a folder of them (NAME.json)")
+    p.set_defaults(func=_cmd_eval)
+
+    p = sub.add_parser("demo", help="fit the template rig to a bundled body; write rig, figures and its error")
     p.add_argument("--out", "-o", type=Path, default=Path("out/demo"))
     p.add_argument("--resolution", "-r", type=int, default=150)
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=_cmd_demo)
     return ap
 
 
+def _quiet_warp() -> None:
+    """Initialise Warp without its banner: stdout is for our results. The
+    native CUDA-driver warning of a machine without a GPU goes to stderr
+    straight from C, so stderr is pointed at /dev/null around wp.init()."""
+    import os
+
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            wp.init()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
+    _quiet_warp()
     try:
         return args.func(args)
     except (InputError, FileNotFoundError, PermissionError, IsADirectoryError) as exc:

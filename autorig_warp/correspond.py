@@ -96,11 +96,12 @@ def correspond(graph: SkeletonGraph, grid: VoxelGrid, *, foot_level: float = 0.2
     if not isinstance(graph, SkeletonGraph):
         raise InputError(f"correspond() needs a SkeletonGraph, got {type(graph).__name__}")
     ends = graph.ends
-    if len(ends) < 5:
-        raise FitError(
-            f"the skeleton has {len(ends)} end points; head, two hands and two feet need at least 5 "
-            "(is this a standing human-like figure, and is the resolution high enough?)"
-        )
+    few = (
+        f"the skeleton has {len(ends)} end points; head, two hands and two feet need at least 5 "
+        "(is this a standing human-like figure, and is the resolution high enough?)"
+    )
+    if len(ends) < 3:
+        raise FitError(few)
     pos = graph.positions
     box = np.stack([pos.min(axis=0), pos.max(axis=0)])
     centre = box.mean(axis=0)
@@ -113,11 +114,12 @@ def correspond(graph: SkeletonGraph, grid: VoxelGrid, *, foot_level: float = 0.2
     upright = upper.sum() > (~upper).sum() or (upper.sum() >= 3 and at_feet.all())
     if not upright:
         raise FitError(
-            f"{upper.sum()} end points in the upper half of the skeleton and {(~upper).sum()} in the lower: "
+            (few + "; " if len(ends) < 5 else "")
+            + f"{upper.sum()} end points in the upper half of the skeleton and {(~upper).sum()} in the lower: "
             "the figure does not stand upright (give its up axis with --up / up=)"
         )
     labels = octant_of(e, box)
-    index, octant = {}, {}
+    index, octant, missing = {}, {}, []
 
     def take(role, k):
         index[role] = int(ends[k])
@@ -127,27 +129,33 @@ def correspond(graph: SkeletonGraph, grid: VoxelGrid, *, foot_level: float = 0.2
     head = up[np.argmax(e[up, 1])]
     take("head", head)
     rest = up[up != head]
-    left = rest[e[rest, 0] >= centre[0]]
-    right = rest[e[rest, 0] < centre[0]]
-    if len(left) == 0:
-        raise FitError("no end point for the left hand in the upper +X octants (Q1-1, Q1-4)")
-    if len(right) == 0:
-        raise FitError("no end point for the right hand in the upper -X octants (Q1-2, Q1-3)")
-    take("hand_l", left[np.argmax(e[left, 0])])
-    take("hand_r", right[np.argmin(e[right, 0])])
+    for role, side, pick, octs in (
+        ("hand_l", e[rest, 0] >= centre[0], np.argmax, "left hand in the upper +X octants (Q1-1, Q1-4)"),
+        ("hand_r", e[rest, 0] < centre[0], np.argmin, "right hand in the upper -X octants (Q1-2, Q1-3)"),
+    ):
+        cand = rest[side]
+        if len(cand) == 0:
+            missing.append(f"no end point for the {octs}")
+        else:
+            take(role, cand[pick(e[cand, 0])])
 
     low = np.flatnonzero(~upper)
     for role, side, octs in (("foot_l", e[low, 0] >= centre[0], "Q2-1, Q2-4"), ("foot_r", e[low, 0] < centre[0], "Q2-2, Q2-3")):
         cand = low[side]
+        which = "left" if role == "foot_l" else "right"
         if len(cand) == 0:
-            raise FitError(f"no end point for the {'left' if role == 'foot_l' else 'right'} foot in the lower octants ({octs})")
+            missing.append(f"no end point for the {which} foot in the lower octants ({octs})")
+            continue
         at_floor = cand[e[cand, 1] <= floor]
         if len(at_floor) > 1:
-            raise FitError(
-                f"{len(at_floor)} end points at the {'left' if role == 'foot_l' else 'right'} foot (octants {octs}); "
+            missing.append(
+                f"{len(at_floor)} end points at the {which} foot (octants {octs}); "
                 "one is expected (the method of the paper cannot tell which is the foot)"
             )
+            continue
         take(role, cand[np.argmin(e[cand, 1])])
+    if missing:
+        raise FitError((few + ": " if len(ends) < 5 else "") + "; ".join(missing))
 
     return Landmarks(
         root=gravity_centre(grid),

@@ -41,7 +41,7 @@ def graph_of(mask, pitch=0.01, origin=(0.0, 0.0, 0.0)):
     )
 
 
-def stick_figure(arm_drop=0, extra_foot=False, feet=True):
+def stick_figure(arm_drop=0, extra_foot=False, feet=True, left_leg=True):
     """A T-pose stick figure 170 voxels tall on a (120, 175, 20) lattice:
     +X is its left. Returns (mask, filled grid around it)."""
     m = np.zeros((120, 175, 20), bool)
@@ -50,8 +50,9 @@ def stick_figure(arm_drop=0, extra_foot=False, feet=True):
     draw(m, neck, (60, 170, 10))  # head
     draw(m, neck, (100, 140 - arm_drop, 10))  # left arm (+X)
     draw(m, neck, (20, 140 - arm_drop, 10))  # right arm
-    if feet:
+    if feet and left_leg:
         draw(m, pelvis, (75, 2, 10))  # left leg
+    if feet:
         draw(m, pelvis, (45, 2, 10))  # right leg
     if extra_foot:
         # a second end point at the left foot, branching off the leg above it
@@ -82,6 +83,12 @@ def test_stick_figure_landmarks():
 def test_too_few_end_points_is_refused():
     m, grid = stick_figure(feet=False)
     with pytest.raises(FitError, match="4 end points; head, two hands and two feet need at least 5"):
+        correspond(graph_of(m), grid)
+
+
+def test_figure_missing_a_foot_is_refused():
+    m, grid = stick_figure(left_leg=False)
+    with pytest.raises(FitError, match="no end point for the left foot"):
         correspond(graph_of(m), grid)
 
 

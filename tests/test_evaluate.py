@@ -7,12 +7,12 @@ then the baseline and the file round trips on the bundled bodies.
 from __future__ import annotations
 
 import doctest
+import importlib
 import json
 
 import numpy as np
 import pytest
 
-import autorig_warp.evaluate as evaluate_module
 from autorig_warp.data import data_path
 from autorig_warp.errors import InputError
 from autorig_warp.evaluate import (
@@ -31,6 +31,9 @@ from autorig_warp.evaluate import (
 from autorig_warp.io.mesh import load_mesh
 from autorig_warp.io.rig import load_rig, save_rig
 from autorig_warp.types import Rig
+
+# the package re-exports the function evaluate(); these tests need the module itself
+evaluate_module = importlib.import_module("autorig_warp.evaluate")
 
 BODY = "dev00_male_avg_T"
 

@@ -15,6 +15,7 @@ meets, and may mark only voxels whose box grown by REF_TOL it meets.
 from __future__ import annotations
 
 import doctest
+import importlib
 
 import numpy as np
 import pytest
@@ -24,12 +25,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
 
-import autorig_warp.voxelize as voxelize_module
 from autorig_warp.data import data_path
 from autorig_warp.errors import InputError
 from autorig_warp.kernels import voxel as voxel_kernels
 from autorig_warp.types import Mesh, VoxelGrid
 from autorig_warp.voxelize import MAX_BYTES, SURFACE_TOL, estimate_bytes, grid_for, voxelize
+
+# the package re-exports the function voxelize(); these tests need the module itself
+voxelize_module = importlib.import_module("autorig_warp.voxelize")
 
 REF_TOL = 1e-4  # voxels; > SURFACE_TOL plus any rounding, << a voxel
 

@@ -1,0 +1,69 @@
+"""The whole faithful pipeline on bundled bodies, and its clear refusals.
+
+The error bounds are set above what the paper's method measures on these bodies
+(core-22 mean about 3.3 % and 2.6 % of the height at R=150) and well below what
+a broken stage gives (hands swapped or not found, no scaling, no snapping).
+"""
+
+import numpy as np
+import pytest
+import trimesh
+
+import autorig_warp as ar
+from autorig_warp.data import data_path
+from autorig_warp.io.mesh import mesh_from_arrays
+
+
+@pytest.fixture(scope="module")
+def fits():
+    out = {}
+    for name in ("dev00_male_avg_T", "dev01_female_avg_T"):
+        out[name] = (ar.fit_rig(data_path(name + ".ply"), resolution=150), ar.load_rig(data_path(name + ".json")))
+    return out
+
+
+@pytest.mark.parametrize("name", ["dev00_male_avg_T", "dev01_female_avg_T"])
+def test_fit_lands_near_the_ground_truth(fits, name):
+    result, truth = fits[name]
+    height = float(np.ptp(result.mesh.vertices[:, 1]))
+    err = ar.evaluate(result.rig, truth, height=height)
+    assert err.core_mean < 3.8, f"core-22 error {err.core_mean:.2f} % of height (bound 3.8 %)"
+    per = err.by_joint()
+    for joint in ("LeftArm", "RightArm", "LeftFoot", "RightFoot"):
+        assert per[joint] < 3.0, f"{joint} is {per[joint]:.2f} % of height off (bound 3.0 %)"
+
+
+@pytest.mark.parametrize("name", ["dev00_male_avg_T", "dev01_female_avg_T"])
+def test_every_stage_did_its_part(fits, name):
+    result, truth = fits[name]
+    marks = result.landmarks
+    t = {n.split(":")[-1]: p for n, p in zip(truth.names, truth.positions)}
+    # §4.4: each landmark on the right side of the body and near its limb end
+    assert marks.hand_l[0] > 0.5 and marks.hand_r[0] < -0.5
+    assert marks.foot_l[0] > 0 and marks.foot_r[0] < 0 and max(marks.foot_l[1], marks.foot_r[1]) < 0.15
+    assert marks.head[1] > t["Head"][1]
+    for role, joint in (("hand_l", "LeftHand"), ("hand_r", "RightHand"), ("foot_l", "LeftFoot"), ("foot_r", "RightFoot")):
+        d = np.linalg.norm(getattr(marks, role) - t[joint])
+        assert d < 0.2, f"{role} landmark {d:.3f} m from the {joint} joint"
+    # §5.2: every joint but the root sits on a skeleton voxel centre
+    pts = result.graph.positions
+    d = np.linalg.norm(result.rig.positions[:, None] - pts[None], axis=2).min(axis=1)
+    d[result.rig.roles.root] = 0
+    assert d.max() < 1e-9
+    # §5.1 already moved the joints toward the body: scaling alone beats the raw template
+    raw = ar.evaluate(result.template, truth).core_mean
+    assert ar.evaluate(result.scaled, truth).core_mean < raw
+
+
+@pytest.mark.parametrize(
+    "shape, message",
+    [
+        (trimesh.creation.icosphere(subdivisions=3, radius=0.5), "end points"),
+        (trimesh.creation.box(extents=(0.6, 1.8, 0.4)), "end points"),
+        (trimesh.creation.cylinder(radius=0.1, height=1.8, sections=24), "end points"),
+    ],
+)
+def test_not_a_humanoid_is_refused_clearly(shape, message):
+    mesh = mesh_from_arrays(shape.vertices, shape.faces, name="shape")
+    with pytest.raises(ar.FitError, match=message):
+        ar.fit_rig(mesh, resolution=60)
