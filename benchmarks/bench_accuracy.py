@@ -146,9 +146,13 @@ def main(argv=None) -> int:
         print("  scaled    the fit after §5.1 scaling in parts, before §5.2 adjustment (FitResult.scaled)")
     print()
 
-    results = {"fit": {}, "scaled": {}, "baseline": {}}
+    # the other centring, always shown beside: origin-centred is the "naive baseline"
+    other = (0.0, 0.0) if center is None else None
+    other_name = "origin" if center is None else "bbox"
+    results = {"fit": {}, "scaled": {}, "baseline": {}, f"base_{other_name}": {}}
     poses = {}
-    header = f"{'body':<28} {'pose':>4} {'fit %':>7} {'scaled %':>8} {'base %':>7} {'fit/base':>8} {'fit s':>6}  status"
+    header = (f"{'body':<28} {'pose':>4} {'fit %':>7} {'scaled %':>8} {'base %':>7} {'fit/base':>8} "
+              f"{other_name[:6] + ' %':>8} {'fit/' + other_name[:6]:>11} {'fit s':>6}  status")
     print(header)
     print("-" * len(header))
     for name, pose, mesh_path, truth_path in bodies:
@@ -158,6 +162,8 @@ def main(argv=None) -> int:
         height = recorded_height(truth_path)
         base = naive_baseline(template, mesh, template_height=template_height, template_center=center)
         results["baseline"][name] = evaluate(base, truth, height=height, label=name)
+        base2 = naive_baseline(template, mesh, template_height=template_height, template_center=other)
+        results[f"base_{other_name}"][name] = evaluate(base2, truth, height=height, label=name)
         status, seconds = "baseline only", float("nan")
         if fit_rig is not None:
             kwargs = {"resolution": args.resolution}
@@ -178,8 +184,10 @@ def main(argv=None) -> int:
                     results["scaled"][name] = evaluate(scaled, truth, height=height, label=name)
         fit_e, sc_e, base_e = (results[k].get(name) for k in ("fit", "scaled", "baseline"))
         fit_c = fit_e.core_mean if fit_e else float("nan")
+        b2 = results[f"base_{other_name}"][name].core_mean
         print(f"{name:<28} {pose:>4} {fmt(fit_c)} {fmt(sc_e.core_mean if sc_e else None, 8)} "
-              f"{fmt(base_e.core_mean)} {fmt(ratio(fit_c, base_e.core_mean), 8, 3)} {fmt(seconds, 6, 1)}  {status}")
+              f"{fmt(base_e.core_mean)} {fmt(ratio(fit_c, base_e.core_mean), 8, 3)} "
+              f"{fmt(b2, 8)} {fmt(ratio(fit_c, b2), 11, 3)} {fmt(seconds, 6, 1)}  {status}")
         missing = sorted(set(fit_e.core_missing if fit_e else ()) | set(base_e.core_missing))
         if missing:
             print(f"{'':<28}      core joints not matched: {', '.join(missing)}")
@@ -203,8 +211,11 @@ def main(argv=None) -> int:
         print(f"baseline core mean over the same bodies: {np.mean(base_c):.3f} %")
         print(f"fit / baseline: mean of per-body ratios {np.mean(np.divide(fit_c, base_c)):.3f}, "
               f"ratio of means {np.mean(fit_c) / np.mean(base_c):.3f}  (< 1: the fit beats the baseline)")
+        b2 = [results[f"base_{other_name}"][n].core_mean for n in fitted_names]
+        print(f"{other_name}-centred baseline core mean over the same bodies: {np.mean(b2):.3f} %; fit / it: "
+              f"mean of per-body ratios {np.mean(np.divide(fit_c, b2)):.3f}, ratio of means {np.mean(fit_c) / np.mean(b2):.3f}")
 
-    columns = [k for k in ("fit", "scaled", "baseline") if results[k]]
+    columns = [k for k in ("fit", "scaled", "baseline", f"base_{other_name}") if results[k]]
     per_joint = {k: mean_by_joint(results[k].values()) for k in columns}
     order = list(per_joint[columns[0]])  # worst first by the first column (fit when there is one)
     print()
