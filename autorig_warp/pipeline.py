@@ -10,7 +10,9 @@ import numpy as np
 from .errors import InputError
 from .types import FitResult, Mesh, Rig
 
-__all__ = ["fit_rig", "default_template"]
+__all__ = ["fit_rig", "default_template", "METHODS"]
+
+METHODS = ("articulated", "paper")
 
 
 def default_template() -> Rig:
@@ -26,6 +28,7 @@ def fit_rig(
     rig=None,
     *,
     resolution: int = 150,
+    method: str = "articulated",
     order: str = "paper",
     up: str = "y",
     device: str = "cpu",
@@ -42,6 +45,13 @@ def fit_rig(
         The rig to fit; default the bundled mixamo template.
     resolution : int
         Voxels along the height (the paper: 100-200, best 121-149).
+    method : {"articulated", "paper"}
+        ``"paper"``: §4.4 octant correspondence, §5.1 scaling in parts and
+        §5.2 snapping to the nearest skeleton voxel, as the paper describes.
+        ``"articulated"`` (default): correspondence by the skeleton tree's
+        shape (any arm pose, two-ended feet) and joints laid along each limb's
+        skeleton path by the template's bone lengths
+        (:mod:`autorig_warp.place`).
     order : {"paper", "distance"}
         Candidate order of the thinning (see :func:`~autorig_warp.thin.thin`).
     up : str
@@ -65,12 +75,15 @@ def fit_rig(
     from .correspond import correspond
     from .fit import adjust_joints, scale_in_parts
     from .graph import skeleton_graph
+    from .place import correspond_tree, place_joints
     from .io.mesh import load_mesh
     from .io.rig import load_rig
     from .io.roles import find_roles
     from .thin import thin
     from .voxelize import voxelize
 
+    if method not in METHODS:
+        raise InputError(f"method must be one of {METHODS}, got {method!r}")
     timings = {}
     clock = time.perf_counter
 
@@ -101,20 +114,24 @@ def fit_rig(
     graph = skeleton_graph(skeleton)
     timings["graph"] = clock() - t
     t = clock()
-    landmarks = correspond(graph, grid)
+    landmarks = correspond(graph, grid) if method == "paper" else correspond_tree(graph, grid)
     timings["correspond"] = clock() - t
     t = clock()
     scaled = scale_in_parts(template, landmarks)
     timings["scale"] = clock() - t
     t = clock()
-    fitted = adjust_joints(scaled, graph)
-    timings["adjust"] = clock() - t
+    if method == "paper":
+        fitted = adjust_joints(scaled, graph)
+        timings["adjust"] = clock() - t
+    else:
+        fitted = place_joints(template, graph, grid, landmarks)
+        timings["place"] = clock() - t
 
     if not np.allclose(mesh.to_source, np.eye(3)):
         # the stages work +Y up; the user gets the rig in the file's own frame
         rot = mesh.to_source
         fitted = fitted.replace(positions=fitted.positions @ rot.T, end_sites=fitted.end_sites @ rot.T)
-    settings = dict(resolution=resolution, order=order, device=device, method="paper", mesh=mesh.name)
+    settings = dict(resolution=resolution, order=order, device=device, method=method, mesh=mesh.name)
     return FitResult(
         rig=fitted,
         template=template,

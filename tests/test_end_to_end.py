@@ -1,8 +1,10 @@
-"""The whole faithful pipeline on bundled bodies, and its clear refusals.
+"""The whole pipeline on bundled bodies, both methods, and its clear refusals.
 
-The error bounds are set above what the paper's method measures on these bodies
-(core-22 mean about 3.3 % and 2.6 % of the height at R=150) and well below what
-a broken stage gives (hands swapped or not found, no scaling, no snapping).
+The error bounds are set above what each method measures on these bodies at
+R=150 (core-22 mean: the paper's about 3.3 % and 2.6 % of the height, the
+articulated one about 1.3 % and 1.2 %, 1.7 % on the A-pose body) and well
+below what a broken stage gives (hands swapped or not found, no scaling, no
+snapping, joints off the limbs).
 """
 
 import numpy as np
@@ -18,12 +20,13 @@ from autorig_warp.io.mesh import mesh_from_arrays
 def fits():
     out = {}
     for name in ("dev00_male_avg_T", "dev01_female_avg_T"):
-        out[name] = (ar.fit_rig(data_path(name + ".ply"), resolution=150), ar.load_rig(data_path(name + ".json")))
+        out[name] = (ar.fit_rig(data_path(name + ".ply"), resolution=150, method="paper"),
+                     ar.load_rig(data_path(name + ".json")))
     return out
 
 
 @pytest.mark.parametrize("name", ["dev00_male_avg_T", "dev01_female_avg_T"])
-def test_fit_lands_near_the_ground_truth(fits, name):
+def test_paper_method_lands_near_the_ground_truth(fits, name):
     result, truth = fits[name]
     height = float(np.ptp(result.mesh.vertices[:, 1]))
     err = ar.evaluate(result.rig, truth, height=height)
@@ -34,7 +37,7 @@ def test_fit_lands_near_the_ground_truth(fits, name):
 
 
 @pytest.mark.parametrize("name", ["dev00_male_avg_T", "dev01_female_avg_T"])
-def test_every_stage_did_its_part(fits, name):
+def test_every_stage_of_the_paper_method_did_its_part(fits, name):
     result, truth = fits[name]
     marks = result.landmarks
     t = {n.split(":")[-1]: p for n, p in zip(truth.names, truth.positions)}
@@ -55,6 +58,28 @@ def test_every_stage_did_its_part(fits, name):
     assert ar.evaluate(result.scaled, truth).core_mean < raw
 
 
+@pytest.mark.parametrize("name, bound", [("dev00_male_avg_T", 1.8), ("dev01_female_avg_T", 1.8), ("dev08_male_avg_A", 2.2)])
+def test_articulated_method_beats_the_paper_and_the_baseline(name, bound):
+    from autorig_warp.evaluate import naive_baseline
+
+    result = ar.fit_rig(data_path(name + ".ply"))  # the default method
+    assert result.settings["method"] == "articulated"
+    truth = ar.load_rig(data_path(name + ".json"))
+    height = float(np.ptp(result.mesh.vertices[:, 1]))
+    err = ar.evaluate(result.rig, truth, height=height)
+    base = ar.evaluate(naive_baseline(result.template, result.mesh), truth, height=height)
+    assert err.core_mean < bound, f"core-22 error {err.core_mean:.2f} % of height (bound {bound} %)"
+    assert err.core_mean < 0.9 * base.core_mean, f"{err.core_mean:.2f} % vs naive baseline {base.core_mean:.2f} %"
+    # elbows and knees at the articulations: each within 3.5 % of the height
+    per = err.by_joint()
+    for joint in ("LeftForeArm", "RightForeArm", "LeftLeg", "RightLeg"):
+        assert per[joint] < 3.5, f"{joint} {per[joint]:.2f} % of height off"
+    # every joint inside the solid
+    grid = result.grid
+    idx = np.floor((result.rig.positions - grid.origin) / grid.pitch).astype(int)
+    assert grid.solid[tuple(idx.T)].all()
+
+
 @pytest.mark.parametrize(
     "shape, message",
     [
@@ -66,4 +91,6 @@ def test_every_stage_did_its_part(fits, name):
 def test_not_a_humanoid_is_refused_clearly(shape, message):
     mesh = mesh_from_arrays(shape.vertices, shape.faces, name="shape")
     with pytest.raises(ar.FitError, match=message):
+        ar.fit_rig(mesh, resolution=60, method="paper")
+    with pytest.raises(ar.FitError, match="not a humanoid"):
         ar.fit_rig(mesh, resolution=60)
