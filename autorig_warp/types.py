@@ -114,7 +114,9 @@ class VoxelGrid:
     ----------
     labels : (X, Y, Z) uint8
         0 empty, 1 surface (a triangle passes through the voxel), 2 filled
-        (interior: not reachable from the margin through empty voxels).
+        (interior: not reachable from the margin through empty voxels), 3
+        inner surface (a surface inside the solid, where a mesh has several
+        shells; it counts as filled). As in the paper, labels > 1 are filled.
     origin : (3,) float64
         World position of the corner of voxel (0, 0, 0). Voxel centres are
         ``origin + (index + 0.5) * pitch``.
@@ -129,6 +131,7 @@ class VoxelGrid:
     EMPTY = 0
     SURFACE = 1
     FILLED = 2
+    INNER_SURFACE = 3
 
     def __post_init__(self):
         _set(self, "labels", _frozen_array(self.labels, np.uint8, "VoxelGrid.labels", (None, None, None)))

@@ -30,7 +30,7 @@ import numpy as np
 from .errors import InputError
 from .types import Mesh, VoxelGrid
 
-__all__ = ["voxelize", "grid_for", "fill_interior", "estimate_bytes", "GridSpec"]
+__all__ = ["voxelize", "grid_for", "fill_interior", "merge_inner_surfaces", "mesh_shells", "estimate_bytes", "GridSpec", "FILLS"]
 
 #: Allowed values of ``resolution`` (voxels along the height axis), inclusive.
 RESOLUTION_RANGE = (16, 1024)
@@ -193,7 +193,91 @@ def fill_interior(labels: np.ndarray) -> np.ndarray:
     return labels
 
 
-def voxelize(mesh: Mesh, resolution: int = 150, *, device="cpu") -> VoxelGrid:
+def mesh_shells(mesh: Mesh) -> tuple:
+    """How many separate shells a mesh has, and how many open (boundary) edges.
+
+    Vertices at the same position are welded first (to 1e-9 of the mesh's
+    extent), so a mesh whose triangles do not share vertices, or that repeats
+    them, counts as the surface it draws.
+
+    Returns
+    -------
+    shells : int
+        Connected components of the welded triangles.
+    open_edges : int
+        Edges used by exactly one triangle (0 for a closed mesh).
+    face_shell : (m,) int64
+        The shell of each triangle, numbered from 0.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    v = mesh.vertices
+    extent = float(np.ptp(v, axis=0).max()) or 1.0
+    q = np.round(v / (1e-9 * extent)).astype(np.int64)
+    # weld by sorting the quantised positions (lexsort and diff: ~20x faster than unique(axis=0))
+    order = np.lexsort(q.T[::-1])
+    new = np.ones(len(q), bool)
+    new[1:] = np.any(np.diff(q[order], axis=0) != 0, axis=1)
+    weld = np.empty(len(q), np.int64)
+    weld[order] = np.cumsum(new) - 1
+    n = int(weld.max()) + 1 if len(weld) else 0
+    f = weld[mesh.faces]
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    edges = edges[edges[:, 0] != edges[:, 1]]
+    keys = np.sort(edges[:, 0] * n + edges[:, 1])
+    starts = np.flatnonzero(np.concatenate([[True], keys[1:] != keys[:-1], [True]]))
+    counts = np.diff(starts)
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    _, comp = connected_components(graph, directed=False)
+    used = np.zeros(n, bool)
+    used[f.ravel()] = True
+    _, face_shell = np.unique(comp[f[:, 0]], return_inverse=True)
+    return int(len(np.unique(comp[used]))), int((counts == 1).sum()), face_shell.astype(np.int64).ravel()
+
+
+def merge_inner_surfaces(labels: np.ndarray, inside_other: np.ndarray) -> np.ndarray:
+    """Label 3 on surface voxels that lie inside another shell.
+
+    A mesh made of several shells (eyes, teeth, clothes, a body built of
+    separate overlapping limbs) has surfaces inside the body. Left as surface,
+    they would cut the interior into pieces and cavities, and the skeleton
+    would break up; they are part of the solid, so they count as filled
+    (labels > 1, as in the paper). A shell's own surface, where no other
+    shell encloses it, stays surface: a single closed body is unchanged.
+
+    Parameters
+    ----------
+    labels : (X, Y, Z) uint8
+        After the fill; modified in place.
+    inside_other : (X, Y, Z) bool
+        Voxels in the interior (not on the surface) of some shell.
+    """
+    np.copyto(labels, VoxelGrid.INNER_SURFACE, where=(labels == VoxelGrid.SURFACE) & inside_other)
+    return labels
+
+
+def _shell_interiors(corners: np.ndarray, face_shell: np.ndarray, shape: tuple, mark) -> np.ndarray:
+    """Voxels strictly inside at least one shell: each shell is voxelized and
+    flood-filled on its own, in its own bounding box (one voxel of margin)."""
+    inside = np.zeros(shape, bool)
+    order = np.argsort(face_shell, kind="stable")
+    bounds = np.flatnonzero(np.diff(face_shell[order])) + 1
+    for faces in np.split(order, bounds):
+        tri = corners[faces]
+        lo = np.maximum(np.floor(tri.reshape(-1, 3).min(axis=0)).astype(int) - 1, 0)
+        hi = np.minimum(np.ceil(tri.reshape(-1, 3).max(axis=0)).astype(int) + 2, shape)
+        if np.any(hi - lo < 3):
+            continue  # flatter than a voxel: no interior
+        sub = fill_interior(mark(tri - lo, tuple(int(n) for n in hi - lo)))
+        inside[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] |= sub == VoxelGrid.FILLED
+    return inside
+
+
+FILLS = ("auto", "flood", "winding")
+
+
+def voxelize(mesh: Mesh, resolution: int = 150, *, fill: str = "auto", device="cpu") -> VoxelGrid:
     """Voxelize a closed triangle mesh into surface and interior voxels (§2).
 
     Surface (label 1): every voxel that a triangle meets, tested exactly with
@@ -213,13 +297,23 @@ def voxelize(mesh: Mesh, resolution: int = 150, *, device="cpu") -> VoxelGrid:
     to pass through untouched (two voxels or more, depending on where it falls
     on the lattice) lets the outside in, and the interior stays empty.
 
+    Meshes that are not one closed shell (``fill="auto"``, see
+    :func:`mesh_shells`): a mesh with open edges (holes) is filled by its
+    winding number instead (a voxel centre the surface winds around more
+    than half a turn is inside; Warp's BVH query), which a hole does not
+    break; a mesh of several shells gets its inner surfaces counted as
+    filled (label 3, :func:`merge_inner_surfaces`).
+
     Parameters
     ----------
     mesh : Mesh
-        Closed triangle mesh in the canonical +Y-up frame; not modified.
+        Triangle mesh in the canonical +Y-up frame; not modified.
     resolution : int, default 150
         Voxels along the height (Y); the paper finds 121-149 best. In
         ``RESOLUTION_RANGE`` (16-1024).
+    fill : {"auto", "flood", "winding"}
+        Interior by flood fill from the margin (the paper's), by winding
+        number, or chosen from the mesh (default).
     device : str or warp.context.Device, default "cpu"
         Where the kernels run ("cpu", "cuda:0", ...).
 
@@ -252,6 +346,8 @@ def voxelize(mesh: Mesh, resolution: int = 150, *, device="cpu") -> VoxelGrid:
 
     from .kernels import voxel as kernels
 
+    if fill not in FILLS:
+        raise InputError(f"fill must be one of {FILLS}, got {fill!r}")
     spec = grid_for(mesh, resolution)
     n_faces = len(mesh.faces)
     need = estimate_bytes(spec.shape, n_faces)
@@ -263,28 +359,50 @@ def voxelize(mesh: Mesh, resolution: int = 150, *, device="cpu") -> VoxelGrid:
         )
 
     device = wp.get_device(device)
-    corners = ((mesh.vertices - spec.origin) / spec.pitch)[mesh.faces]  # (m, 3, 3), a new array
+    corners = (mesh.vertices - spec.origin) / spec.pitch  # grid coordinates, a new array
+    tris_all = corners[mesh.faces]  # (m, 3, 3)
+
+    def mark(tris_grid: np.ndarray, grid_shape: tuple):
+        """Surface voxels (label 1) of triangles in grid coordinates, on a
+        Warp array of ``grid_shape``."""
+        n = len(tris_grid)
+        shape_i = wp.vec3i(*grid_shape)
+        tol = wp.float64(SURFACE_TOL)
+        tris = wp.array(tris_grid, dtype=wp.vec3d, device=device)
+        counts = wp.empty(n, dtype=wp.int64, device=device)
+        wp.launch(kernels.count_items, dim=n, inputs=[tris, shape_i, tol], outputs=[counts], device=device)
+        ends = wp.empty(n, dtype=wp.int64, device=device)
+        wp.utils.array_scan(counts, ends, inclusive=True)
+        work = int(ends[n - 1 :].numpy()[0])
+        if work > _MAX_WORK_ITEMS:
+            raise InputError(
+                f"{mesh.name}: the triangles need {work} work items at resolution {resolution}, "
+                f"more than one launch can hold ({_MAX_WORK_ITEMS}); lower the resolution"
+            )
+        out = wp.zeros(grid_shape, dtype=wp.uint8, device=device)
+        if work:
+            wp.launch(kernels.mark_surface, dim=work, inputs=[tris, ends, shape_i, tol], outputs=[out], device=device)
+        return out
+
+    labels = mark(tris_all, spec.shape)
     shape = wp.vec3i(*spec.shape)
-    tol = wp.float64(SURFACE_TOL)
-
-    tris = wp.array(corners, dtype=wp.vec3d, device=device)
-    counts = wp.empty(n_faces, dtype=wp.int64, device=device)
-    wp.launch(kernels.count_items, dim=n_faces, inputs=[tris, shape, tol], outputs=[counts], device=device)
-    ends = wp.empty(n_faces, dtype=wp.int64, device=device)
-    wp.utils.array_scan(counts, ends, inclusive=True)
-    work = int(ends[n_faces - 1 :].numpy()[0])
-    if work > _MAX_WORK_ITEMS:
-        raise InputError(
-            f"{mesh.name}: the triangles need {work} work items at resolution {resolution}, "
-            f"more than one launch can hold ({_MAX_WORK_ITEMS}); lower the resolution"
+    shells, open_edges, face_shell = mesh_shells(mesh) if fill == "auto" else (1, 0, None)
+    if fill == "winding" or (fill == "auto" and open_edges):
+        wmesh = wp.Mesh(
+            points=wp.array(corners.astype(np.float32), dtype=wp.vec3, device=device),
+            indices=wp.array(mesh.faces.astype(np.int32).ravel(), dtype=wp.int32, device=device),
+            support_winding_number=True,
         )
+        wp.launch(kernels.fill_by_winding, dim=spec.shape, inputs=[wmesh.id, shape, labels], outputs=[labels], device=device)
+        host = labels.numpy()
+    else:
+        # numpy() synchronises; on the CPU it is a view of Warp's memory, which
+        # fill_interior may modify: nobody else holds that array
+        host = fill_interior(labels.numpy())
+    if shells > 1:
 
-    labels = wp.zeros(spec.shape, dtype=wp.uint8, device=device)
-    if work:
-        wp.launch(
-            kernels.mark_surface, dim=work, inputs=[tris, ends, shape, tol], outputs=[labels], device=device
-        )
-    # numpy() synchronises; on the CPU it is a view of Warp's memory, which
-    # fill_interior may modify: nobody else holds that array
-    host = fill_interior(labels.numpy())
+        def shell_surface(tri, sub_shape):
+            return mark(tri, sub_shape).numpy()
+
+        merge_inner_surfaces(host, _shell_interiors(tris_all, face_shell, spec.shape, shell_surface))
     return VoxelGrid(labels=host, origin=spec.origin, pitch=spec.pitch)

@@ -194,7 +194,8 @@ def test_box_on_voxel_boundaries_gives_exact_layers():
     # on voxel faces; the inner plane must mark the layers on both sides
     box = box_mesh([0, 0, 0], [4, 4, 4])
     plane = Mesh([[0, 2, 0], [4, 2, 0], [4, 2, 4], [0, 2, 4]], [[0, 1, 2], [0, 2, 3]])
-    grid = voxelize(merge(box, plane), 16)
+    # fill="flood": the paper's fill; "auto" would count the plane inside the box as filled
+    grid = voxelize(merge(box, plane), 16, fill="flood")
     assert grid.shape == (18, 18, 18)
     assert np.allclose(grid.origin, -0.25) and grid.pitch == 0.25
     expect = np.zeros((18, 18, 18), np.uint8)
@@ -238,10 +239,11 @@ def test_degenerate_triangles_do_not_crash_and_mark_their_segment():
     verts = np.vstack([tet, [[0.1, 0.3, 0.2], [0.9, 1.7, 0.6], [0.5, 1.0, 0.4]]])  # 6 is the midpoint of 4-5
     faces = [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3], [4, 5, 6], [4, 4, 5], [5, 5, 5]]
     mesh = Mesh(verts, faces)
-    grid = voxelize(mesh, 16)
+    grid = voxelize(mesh, 16, fill="flood")  # the surface itself, no shell merging
     assert_surface_matches_reference(grid, mesh.vertices, mesh.faces)
+    assert voxelize(mesh, 16).filled.any()  # auto: the stray segment and points do not break the fill
     only_points = Mesh([[0, 0, 0], [0, 1, 0], [0.5, 0.5, 0.5]], [[0, 0, 1], [2, 2, 2]])
-    grid = voxelize(only_points, 16)
+    grid = voxelize(only_points, 16, fill="flood")
     assert_surface_matches_reference(grid, only_points.vertices, only_points.faces)
 
 
@@ -350,12 +352,33 @@ def test_fill_box_and_closed_pocket():
 def test_fill_hole_narrower_than_a_voxel_is_sealed_wider_lets_outside_in():
     # box of 16 voxels (pitch 1/16 of 1.0); holes in the top face
     narrow = box_with_top_hole(1.0, 0.5 - 0.4 / 32, 0.5 + 0.4 / 32)  # 0.4 voxel wide
-    grid = voxelize(narrow, 16)
+    grid = voxelize(narrow, 16, fill="flood")
     assert (grid.labels[2:16, 2:16, 2:16] == 2).all(), "a hole narrower than a voxel must be sealed"
     wide = box_with_top_hole(1.0, 0.5 - 1.5 / 16, 0.5 + 1.5 / 16)  # 3 voxels wide
-    grid = voxelize(wide, 16)
+    grid = voxelize(wide, 16, fill="flood")
     assert not grid.filled.any(), "a hole 3 voxels wide lets the outside in: nothing may be filled"
     assert grid.surface.any()
+
+
+def test_fill_auto_uses_the_winding_number_on_a_mesh_with_a_hole():
+    wide = box_with_top_hole(1.0, 0.5 - 1.5 / 16, 0.5 + 1.5 / 16)  # 3 voxels wide: a flood fill leaks
+    grid = voxelize(wide, 16)  # fill="auto" sees the open edges
+    assert (grid.labels[2:16, 2:15, 2:16] == 2).all(), "the winding number must fill a holed box"
+    assert np.array_equal(grid.surface, voxelize(wide, 16, fill="flood").surface)
+    assert np.array_equal(voxelize(wide, 16, fill="winding").labels, grid.labels)
+
+
+def test_fill_auto_counts_inner_shells_as_filled():
+    outer = box_mesh([0, 0, 0], [4, 4, 4])
+    inner = box_mesh([1, 1, 1], [3, 3, 3])
+    grid = voxelize(merge(outer, inner), 16)
+    assert (grid.labels[2:16, 2:16, 2:16] >= 2).all(), "an inner shell is part of the solid"
+    assert (grid.labels == 3).any() and np.array_equal(grid.labels == 1, voxelize(outer, 16).labels == 1)
+
+
+def test_bad_fill_option():
+    with pytest.raises(InputError, match="fill must be one of"):
+        voxelize(box_mesh([0, 0, 0], [1, 1, 1]), 16, fill="magic")
 
 
 # --------------------------------------------------------------------------

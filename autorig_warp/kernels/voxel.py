@@ -291,3 +291,24 @@ def mark_surface(
             )
             if tri_box_overlap(v0 - c, v1 - c, v2 - c, half):
                 out_labels[idx[0], idx[1], idx[2]] = wp.uint8(1)
+
+
+@wp.kernel
+def fill_by_winding(
+    mesh: wp.uint64,
+    shape: wp.vec3i,
+    labels: wp.array3d(dtype=wp.uint8),
+    out_labels: wp.array3d(dtype=wp.uint8),
+):
+    """Label 2 on each empty voxel whose centre the mesh winds around (winding
+    number > 1/2), for meshes with holes, where a flood fill from the margin
+    would leak in. The mesh is in grid coordinates (voxel units)."""
+    i, j, k = wp.tid()
+    if labels[i, j, k] != wp.uint8(0):
+        return
+    if i == 0 or j == 0 or k == 0 or i == shape[0] - 1 or j == shape[1] - 1 or k == shape[2] - 1:
+        return  # the margin stays empty
+    c = wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5)
+    q = wp.mesh_query_point_sign_winding_number(mesh, c, 1.0e7, 2.0, 0.5)
+    if q.result and q.sign < 0.0:
+        out_labels[i, j, k] = wp.uint8(2)
