@@ -39,7 +39,7 @@ def _cmd_voxelize(args) -> int:
     from .io.mesh import load_mesh
     from .voxelize import voxelize
 
-    grid = voxelize(load_mesh(args.mesh, up=args.up), args.resolution)
+    grid = voxelize(load_mesh(args.mesh, up=args.up, front=args.front), args.resolution)
     _save_npz(args.out, labels=grid.labels, origin=grid.origin, pitch=np.float64(grid.pitch))
     counts = np.bincount(grid.labels.ravel(), minlength=3)
     print(f"{args.out}: grid {grid.shape}, pitch {grid.pitch:.6g}, surface {counts[1]}, filled {counts[2:].sum()}")
@@ -51,7 +51,7 @@ def _cmd_skeleton(args) -> int:
     from .thin import thin
     from .voxelize import voxelize
 
-    grid = voxelize(load_mesh(args.mesh, up=args.up), args.resolution)
+    grid = voxelize(load_mesh(args.mesh, up=args.up, front=args.front), args.resolution)
     skel = thin(grid, order=args.order)
     _save_npz(args.out, mask=skel.mask, origin=skel.origin, pitch=np.float64(skel.pitch))
     print(f"{args.out}: {int(skel.mask.sum())} skeleton voxels after {skel.iterations} iterations")
@@ -86,7 +86,8 @@ def _cmd_fit(args) -> int:
 
     if args.out.exists() and not args.out.is_dir():
         raise InputError(f"{args.out}: --out must be a folder, and this is a file")
-    result = fit_rig(args.mesh, args.rig, resolution=args.resolution, order=args.order, up=args.up)
+    result = fit_rig(args.mesh, args.rig, resolution=args.resolution, method=args.method, order=args.order,
+                     up=args.up, front=args.front)
     written = _write_fit(result, args.out)
     if args.figures:
         from . import viz
@@ -140,6 +141,7 @@ def _parser() -> argparse.ArgumentParser:
         p.add_argument("mesh", type=Path, help="OBJ, PLY, STL, OFF, GLB or glTF file")
         p.add_argument("--resolution", "-r", type=int, default=150, help="voxels along the height (default 150)")
         p.add_argument("--up", default="y", help="the mesh's up axis: x, y, z, -x, -y or -z (default y)")
+        p.add_argument("--front", default=None, help="the axis the character faces (default: +z for y-up files)")
 
     p = sub.add_parser("voxelize", help="§2: voxelize a mesh to a labelled grid (.npz: labels, origin, pitch)")
     mesh_args(p)
@@ -156,6 +158,8 @@ def _parser() -> argparse.ArgumentParser:
     mesh_args(p)
     p.add_argument("--rig", type=Path, default=None, help="rig to fit (.bvh or .json; default: the bundled mixamo template)")
     p.add_argument("--out", "-o", type=Path, required=True, help="output folder")
+    p.add_argument("--method", default="articulated", choices=("articulated", "paper"),
+                   help="articulated (default): joints along each limb's path; paper: the method as published")
     p.add_argument("--order", default="paper", choices=("paper", "distance"), help="thinning candidate order")
     p.add_argument("--figures", action="store_true", help="also write a PNG figure of every stage")
     p.set_defaults(func=_cmd_fit)

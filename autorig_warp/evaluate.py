@@ -621,3 +621,45 @@ def _format_folder(errors: FolderErrors, worst: int) -> str:
     if errors.unmatched:
         lines.append(f"no truth: {', '.join(errors.unmatched)}")
     return "\n".join(lines)
+
+
+#: Joints compared across rigs with different names: the role joints and the
+#: joints one and two above the hands and feet (elbow, shoulder; knee, hip).
+ROLE_JOINTS = (
+    "root", "head", "shoulder_l", "elbow_l", "hand_l", "shoulder_r", "elbow_r", "hand_r",
+    "hip_l", "knee_l", "foot_l", "hip_r", "knee_r", "foot_r",
+)
+
+
+def role_positions(rig: Rig) -> dict:
+    """Positions of :data:`ROLE_JOINTS` in a rig, from its roles (found by
+    name when the rig has none; ``InputError`` when they cannot be)."""
+    from .io.roles import find_roles
+
+    roles = rig.roles or find_roles(rig)
+    out = {}
+    for name in ("root", "head", "hand_l", "hand_r", "foot_l", "foot_r"):
+        out[name] = rig.positions[getattr(roles, name)]
+    for side in ("l", "r"):
+        for end, mid, top in (("hand", "elbow", "shoulder"), ("foot", "knee", "hip")):
+            j = int(rig.parents[getattr(roles, f"{end}_{side}")])
+            if j >= 0:
+                out[f"{mid}_{side}"] = rig.positions[j]
+                k = int(rig.parents[j])
+                if k >= 0:
+                    out[f"{top}_{side}"] = rig.positions[k]
+    return out
+
+
+def evaluate_roles(fitted, truth, *, height: float) -> dict:
+    """Distance (% of ``height``) between the role joints of two rigs whose
+    joint names differ (an artist's skeleton against a fitted template).
+
+    Returns
+    -------
+    dict
+        Role name (:data:`ROLE_JOINTS`) -> percent, for the roles both rigs have.
+    """
+    a = role_positions(_as_rig(fitted, "fitted"))
+    b = role_positions(_as_rig(truth, "truth"))
+    return {r: float(100 * np.linalg.norm(a[r] - b[r]) / height) for r in ROLE_JOINTS if r in a and r in b}

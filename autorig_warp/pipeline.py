@@ -31,6 +31,7 @@ def fit_rig(
     method: str = "articulated",
     order: str = "paper",
     up: str = "y",
+    front: str | None = None,
     device: str = "cpu",
 ) -> FitResult:
     """Fit a rig to a mesh: §2 voxelize, §3 thin, §4 graph and correspondence,
@@ -54,8 +55,9 @@ def fit_rig(
         (:mod:`autorig_warp.place`).
     order : {"paper", "distance"}
         Candidate order of the thinning (see :func:`~autorig_warp.thin.thin`).
-    up : str
-        Up axis of a mesh given as a path.
+    up, front : str
+        Up axis and facing axis of a mesh given as a path (see
+        :func:`~autorig_warp.io.mesh.load_mesh`).
     device : str
         Warp device for the kernels.
 
@@ -89,7 +91,7 @@ def fit_rig(
 
     t = clock()
     if isinstance(mesh, (str, Path)):
-        mesh = load_mesh(mesh, up=up)
+        mesh = load_mesh(mesh, up=up, front=front)
     elif not isinstance(mesh, Mesh):
         raise InputError(f"fit_rig() needs a Mesh or a mesh file path, got {type(mesh).__name__}")
     if rig is None:

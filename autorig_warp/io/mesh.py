@@ -60,15 +60,40 @@ _TO_CANONICAL = {
 UP_AXES = tuple(_TO_CANONICAL)
 
 
-def _up_rotation(up) -> np.ndarray:
-    """(3, 3) rotation from the source frame (``up`` axis up) to +Y up."""
-    key = up.strip().lower().lstrip("+") if isinstance(up, str) else None
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def _axis(name: str, what: str) -> str:
+    key = name.strip().lower().lstrip("+") if isinstance(name, str) else None
     if key not in _TO_CANONICAL:
-        raise InputError(f"up must be one of {', '.join(UP_AXES)} (optionally with '+'), got {up!r}")
-    return _TO_CANONICAL[key]
+        raise InputError(f"{what} must be one of {', '.join(UP_AXES)} (optionally with '+'), got {name!r}")
+    return key
 
 
-def mesh_from_arrays(vertices, faces, *, up: str = "y", name: str = "mesh") -> Mesh:
+def _up_rotation(up, front=None) -> np.ndarray:
+    """(3, 3) rotation from the source frame (``up`` axis up, facing ``front``)
+    to the canonical frame: +Y up, facing +Z (so +X is the character's left).
+
+    ``front=None`` keeps the default turn of each up axis (see
+    ``_TO_CANONICAL``); otherwise the figure is also turned about the vertical
+    so that its front points +Z.
+    """
+    rot = _TO_CANONICAL[_axis(up, "up")]
+    if front is None:
+        return rot
+    key = _axis(front, "front")
+    f = np.zeros(3)
+    f[_AXES[key[-1]]] = -1.0 if key.startswith("-") else 1.0
+    fc = rot @ f
+    if abs(fc[1]) > 0.5:
+        raise InputError(f"front ({front!r}) must be horizontal, not along the up axis ({up!r})")
+    angle = np.arctan2(fc[0], fc[2])  # turn about +Y taking fc to +Z
+    c, s = np.cos(angle), np.sin(angle)
+    turn = np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
+    return np.round(turn @ rot, 12)
+
+
+def mesh_from_arrays(vertices, faces, *, up: str = "y", front: str | None = None, name: str = "mesh") -> Mesh:
     """Build a checked :class:`Mesh` from vertex and face arrays.
 
     The same checks :func:`load_mesh` applies to a file: shapes, finite
@@ -83,6 +108,10 @@ def mesh_from_arrays(vertices, faces, *, up: str = "y", name: str = "mesh") -> M
     up : {"y", "z", "x", "-y", "-z", "-x"}
         The source frame's up axis; the mesh is rotated so that it points +Y
         and ``Mesh.to_source`` holds the rotation back.
+    front : {"z", "x", "-z", "-x", ...}, optional
+        The axis the character faces in the source frame; the mesh is also
+        turned about the vertical so that it faces +Z (its left is then +X).
+        Default: +Z for +Y-up files (glTF), -Y for +Z-up files.
     name : str
         Used in messages and kept as ``Mesh.name``.
 
@@ -102,7 +131,7 @@ def mesh_from_arrays(vertices, faces, *, up: str = "y", name: str = "mesh") -> M
     >>> m.height
     1.0
     """
-    return _build(vertices, faces, _up_rotation(up), up=up, label=str(name), name=str(name))
+    return _build(vertices, faces, _up_rotation(up, front), up=up, label=str(name), name=str(name))
 
 
 def _build(vertices, faces, rot: np.ndarray, *, up, label: str, name: str) -> Mesh:
@@ -153,7 +182,7 @@ def _build(vertices, faces, rot: np.ndarray, *, up, label: str, name: str) -> Me
     return Mesh(vertices=canonical, faces=tri, to_source=rot.T.copy(), name=name)
 
 
-def load_mesh(path, *, up: str = "y") -> Mesh:
+def load_mesh(path, *, up: str = "y", front: str | None = None) -> Mesh:
     """Read a triangle mesh file, merge its parts and rotate it to +Y up.
 
     Parameters
@@ -163,6 +192,8 @@ def load_mesh(path, *, up: str = "y") -> Mesh:
     up : {"y", "z", "x", "-y", "-z", "-x"}
         The file's up axis (glTF is +Y by its spec; many OBJ/STL exports are
         +Z). ``Mesh.to_source`` holds the rotation back to the file's frame.
+    front : str, optional
+        The axis the character faces in the file (see :func:`mesh_from_arrays`).
 
     Returns
     -------
@@ -184,7 +215,7 @@ def load_mesh(path, *, up: str = "y") -> Mesh:
     so a file's duplicate vertices stay duplicated; faces referencing them are
     unchanged.
     """
-    rot = _up_rotation(up)  # a bad `up` fails before any file work
+    rot = _up_rotation(up, front)  # a bad `up` or `front` fails before any file work
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: no such file")
