@@ -37,6 +37,9 @@ FLOOR_BAND = 0.2
 #: Floor end points whose tree path stays below this fraction of the height
 #: belong to one foot (two feet part at the pelvis, about half the height up).
 FOOT_SPAN = 0.3
+#: A standing figure's skeleton is at least this tall for its horizontal
+#: length (a T-pose's arm span is about its height; a body lying down is 0.2).
+MIN_STANDING = 0.4
 #: A standing figure's pelvis-to-head line leans less than this from vertical.
 MAX_LEAN_DEG = 45.0
 
@@ -101,9 +104,10 @@ def correspond_tree(graph: SkeletonGraph, grid: VoxelGrid) -> Landmarks:
        of the two hands and the head. The pelvis is the root.
 
     Refused, with the reason: fewer than five end points (a ball, a box, a
-    cylinder), more than two feet on the floor (a quadruped), a pelvis-to-head
-    line leaning more than :data:`MAX_LEAN_DEG` (lying down), a side without
-    a hand.
+    cylinder), a skeleton far longer than tall (lying down,
+    :data:`MIN_STANDING`), more than two feet on the floor (a quadruped), a
+    pelvis-to-head line leaning more than :data:`MAX_LEAN_DEG`, a side
+    without a hand.
     """
     if not isinstance(graph, SkeletonGraph):
         raise InputError(f"correspond_tree() needs a SkeletonGraph, got {type(graph).__name__}")
@@ -116,6 +120,12 @@ def correspond_tree(graph: SkeletonGraph, grid: VoxelGrid) -> Landmarks:
     pos = graph.positions
     box = np.stack([pos.min(axis=0), pos.max(axis=0)])
     height = box[1, 1] - box[0, 1]
+    length = float(np.max(box[1, [0, 2]] - box[0, [0, 2]]))
+    if height < MIN_STANDING * length:
+        raise FitError(
+            f"the figure is lying down: its skeleton is {height / length:.2f} times as tall as it is long "
+            f"(a standing figure is at least {MIN_STANDING}); give the up axis with --up / up="
+        )
     e = pos[ends]
     low = np.flatnonzero(e[:, 1] <= box[0, 1] + FLOOR_BAND * height)
     feet = _feet(graph, ends[low], box[0, 1] + FOOT_SPAN * height)

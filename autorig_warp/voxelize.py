@@ -30,7 +30,7 @@ import numpy as np
 from .errors import InputError
 from .types import Mesh, VoxelGrid
 
-__all__ = ["voxelize", "grid_for", "fill_interior", "merge_inner_surfaces", "mesh_shells", "estimate_bytes", "GridSpec", "FILLS"]
+__all__ = ["voxelize", "grid_for", "fill_interior", "merge_shells", "mesh_shells", "estimate_bytes", "GridSpec", "FILLS"]
 
 #: Allowed values of ``resolution`` (voxels along the height axis), inclusive.
 RESOLUTION_RANGE = (16, 1024)
@@ -208,6 +208,8 @@ def mesh_shells(mesh: Mesh) -> tuple:
         Edges used by exactly one triangle (0 for a closed mesh).
     face_shell : (m,) int64
         The shell of each triangle, numbered from 0.
+    open_shell : (shells,) bool
+        Whether each shell has open edges.
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
@@ -230,51 +232,100 @@ def mesh_shells(mesh: Mesh) -> tuple:
     counts = np.diff(starts)
     graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
     _, comp = connected_components(graph, directed=False)
-    used = np.zeros(n, bool)
-    used[f.ravel()] = True
-    _, face_shell = np.unique(comp[f[:, 0]], return_inverse=True)
-    return int(len(np.unique(comp[used]))), int((counts == 1).sum()), face_shell.astype(np.int64).ravel()
+    shell_ids, face_shell = np.unique(comp[f[:, 0]], return_inverse=True)
+    single = keys[starts[:-1][counts == 1]]
+    open_shell = np.zeros(len(shell_ids), bool)
+    open_shell[np.searchsorted(shell_ids, comp[single // max(n, 1)])] = True
+    return int(len(shell_ids)), int((counts == 1).sum()), face_shell.astype(np.int64).ravel(), open_shell
 
 
-def merge_inner_surfaces(labels: np.ndarray, inside_other: np.ndarray) -> np.ndarray:
-    """Label 3 on surface voxels that lie inside another shell.
+def merge_shells(labels: np.ndarray, interiors: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """Make one solid of a mesh's several shells.
 
     A mesh made of several shells (eyes, teeth, clothes, a body built of
-    separate overlapping limbs) has surfaces inside the body. Left as surface,
-    they would cut the interior into pieces and cavities, and the skeleton
-    would break up; they are part of the solid, so they count as filled
-    (labels > 1, as in the paper). A shell's own surface, where no other
-    shell encloses it, stays surface: a single closed body is unchanged.
+    separate limbs, rigid robot parts) has surfaces inside the body, and parts
+    that only touch. Left as surface, those would cut the interior into
+    pieces and cavities, and the skeleton would break up. So:
+
+    * empty voxels inside some shell become filled (label 2): a shell with a
+      hole lets the global flood fill in, its own winding number does not;
+    * surface voxels inside another shell, or between the interiors of two
+      shells that touch (within :data:`NEAR_REACH` voxels of both, away from
+      the outside), become inner surface (label 3, which counts as
+      filled, as labels > 1 do in the paper).
+
+    A shell's own outer surface stays surface: a single closed body is
+    unchanged, and parts that are apart stay apart.
 
     Parameters
     ----------
     labels : (X, Y, Z) uint8
-        After the fill; modified in place.
-    inside_other : (X, Y, Z) bool
-        Voxels in the interior (not on the surface) of some shell.
+        After the global fill; modified in place.
+    interiors : (X, Y, Z) bool
+        Voxels strictly inside at least one shell.
+    near : (X, Y, Z) uint8
+        For each voxel, how many shells' interiors lie within
+        :data:`NEAR_REACH` voxels of it.
     """
-    np.copyto(labels, VoxelGrid.INNER_SURFACE, where=(labels == VoxelGrid.SURFACE) & inside_other)
+    from scipy import ndimage
+
+    np.copyto(labels, VoxelGrid.FILLED, where=(labels == VoxelGrid.EMPTY) & interiors)
+    touching = ndimage.binary_dilation(labels == VoxelGrid.EMPTY, structure=ndimage.generate_binary_structure(3, 1))
+    inner = (labels == VoxelGrid.SURFACE) & (interiors | ((near >= 2) & ~touching))
+    np.copyto(labels, VoxelGrid.INNER_SURFACE, where=inner)
     return labels
 
 
-def _shell_interiors(corners: np.ndarray, face_shell: np.ndarray, shape: tuple, mark) -> np.ndarray:
-    """Voxels strictly inside at least one shell: each shell is voxelized and
-    flood-filled on its own, in its own bounding box (one voxel of margin)."""
-    inside = np.zeros(shape, bool)
+def _shell_solids(corners: np.ndarray, face_shell: np.ndarray, open_shell: np.ndarray, shape: tuple,
+                  mark, wind) -> tuple:
+    """Each shell voxelized and filled on its own, in its own bounding box
+    (one voxel of margin): a closed shell by flood fill, an open one by its
+    winding number. Returns (interiors, near) for :func:`merge_shells`."""
+    from scipy import ndimage
+
+    six = ndimage.generate_binary_structure(3, 1)
+    interiors = np.zeros(shape, bool)
+    near = np.zeros(shape, np.uint8)
     order = np.argsort(face_shell, kind="stable")
     bounds = np.flatnonzero(np.diff(face_shell[order])) + 1
     for faces in np.split(order, bounds):
         tri = corners[faces]
         lo = np.maximum(np.floor(tri.reshape(-1, 3).min(axis=0)).astype(int) - 1, 0)
         hi = np.minimum(np.ceil(tri.reshape(-1, 3).max(axis=0)).astype(int) + 2, shape)
-        if np.any(hi - lo < 3):
-            continue  # flatter than a voxel: no interior
-        sub = fill_interior(mark(tri - lo, tuple(int(n) for n in hi - lo)))
-        inside[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] |= sub == VoxelGrid.FILLED
-    return inside
+        sub_shape = tuple(int(n) for n in hi - lo)
+        box = tuple(slice(a, b) for a, b in zip(lo, hi))
+        sub = wind(tri - lo, sub_shape) if open_shell[face_shell[faces[0]]] else fill_interior(mark(tri - lo, sub_shape))
+        interiors[box] |= sub == VoxelGrid.FILLED
+        near[box] += ndimage.binary_dilation(sub == VoxelGrid.FILLED, structure=six, iterations=NEAR_REACH).astype(np.uint8)
+    return interiors, near
 
 
 FILLS = ("auto", "flood", "winding")
+
+#: Two shells' interiors closer than this many voxels (through surface voxels
+#: only, away from the outside) touch: the surface between them is merged.
+NEAR_REACH = 2
+
+#: Voxels by which walls are thickened to find the voxels that the winding
+#: number must decide (see ``voxelize``): holes up to about twice this wide
+#: are sealed for that search.
+WINDING_SEAL = 3
+
+
+def _thicken(mask: np.ndarray, voxels: int) -> np.ndarray:
+    from scipy import ndimage
+
+    return ndimage.binary_dilation(mask, structure=np.ones((3, 3, 3), bool), iterations=voxels)
+
+
+def _reached_from_margin(free: np.ndarray) -> np.ndarray:
+    """Voxels of ``free`` 6-connected to voxel (0, 0, 0) (the margin)."""
+    from scipy import ndimage
+
+    free = free.copy()
+    free[0, :, :] = free[-1, :, :] = free[:, 0, :] = free[:, -1, :] = free[:, :, 0] = free[:, :, -1] = True
+    lab, _ = ndimage.label(free, structure=ndimage.generate_binary_structure(3, 1))
+    return lab == lab[0, 0, 0]
 
 
 def voxelize(mesh: Mesh, resolution: int = 150, *, fill: str = "auto", device="cpu") -> VoxelGrid:
@@ -298,11 +349,12 @@ def voxelize(mesh: Mesh, resolution: int = 150, *, fill: str = "auto", device="c
     on the lattice) lets the outside in, and the interior stays empty.
 
     Meshes that are not one closed shell (``fill="auto"``, see
-    :func:`mesh_shells`): a mesh with open edges (holes) is filled by its
-    winding number instead (a voxel centre the surface winds around more
-    than half a turn is inside; Warp's BVH query), which a hole does not
-    break; a mesh of several shells gets its inner surfaces counted as
-    filled (label 3, :func:`merge_inner_surfaces`).
+    :func:`mesh_shells`): each shell is also filled on its own, in its
+    bounding box, a closed one by flood fill and one with open edges (holes)
+    by its winding number (a voxel centre the surface winds around more than
+    half a turn is inside; Warp's BVH query), which a hole does not break;
+    then :func:`merge_shells` makes one solid of them (label 3 on inner
+    surfaces).
 
     Parameters
     ----------
@@ -384,25 +436,42 @@ def voxelize(mesh: Mesh, resolution: int = 150, *, fill: str = "auto", device="c
             wp.launch(kernels.mark_surface, dim=work, inputs=[tris, ends, shape_i, tol], outputs=[out], device=device)
         return out
 
-    labels = mark(tris_all, spec.shape)
-    shape = wp.vec3i(*spec.shape)
-    shells, open_edges, face_shell = mesh_shells(mesh) if fill == "auto" else (1, 0, None)
-    if fill == "winding" or (fill == "auto" and open_edges):
+    def wind(tris_grid: np.ndarray, grid_shape: tuple) -> np.ndarray:
+        """Surface and winding-number interior of triangles, on the host."""
+        out = mark(tris_grid, grid_shape)
+        points = tris_grid.reshape(-1, 3).astype(np.float32)
         wmesh = wp.Mesh(
-            points=wp.array(corners.astype(np.float32), dtype=wp.vec3, device=device),
-            indices=wp.array(mesh.faces.astype(np.int32).ravel(), dtype=wp.int32, device=device),
+            points=wp.array(points, dtype=wp.vec3, device=device),
+            indices=wp.array(np.arange(len(points), dtype=np.int32), dtype=wp.int32, device=device),
             support_winding_number=True,
         )
-        wp.launch(kernels.fill_by_winding, dim=spec.shape, inputs=[wmesh.id, shape, labels], outputs=[labels], device=device)
-        host = labels.numpy()
+        # Most voxels are plainly outside: those a flood fill reaches even
+        # past walls thickened by WINDING_SEAL voxels (a hole narrower than
+        # twice that is sealed). Only the rest are queried; if the hole is
+        # wider (nothing left to query), every voxel is.
+        surface = out.numpy() != 0
+        sealed = _thicken(surface, WINDING_SEAL)
+        candidates = ~_reached_from_margin(~sealed)
+        if not (candidates & ~surface).any():
+            candidates[:] = True
+        cand = wp.array(candidates.astype(np.uint8), dtype=wp.uint8, device=device)
+        wp.launch(kernels.fill_by_winding, dim=grid_shape, inputs=[wmesh.id, wp.vec3i(*grid_shape), cand, out],
+                  outputs=[out], device=device)
+        return out.numpy()
+
+    if fill == "winding":
+        host = wind(tris_all, spec.shape)
     else:
         # numpy() synchronises; on the CPU it is a view of Warp's memory, which
         # fill_interior may modify: nobody else holds that array
-        host = fill_interior(labels.numpy())
-    if shells > 1:
+        host = fill_interior(mark(tris_all, spec.shape).numpy())
+    if fill == "auto":
+        shells, open_edges, face_shell, open_shell = mesh_shells(mesh)
+        if shells > 1 or open_edges:
 
-        def shell_surface(tri, sub_shape):
-            return mark(tri, sub_shape).numpy()
+            def surface_only(tris_grid, grid_shape):
+                return mark(tris_grid, grid_shape).numpy()
 
-        merge_inner_surfaces(host, _shell_interiors(tris_all, face_shell, spec.shape, shell_surface))
+            interiors, near = _shell_solids(tris_all, face_shell, open_shell, spec.shape, surface_only, wind)
+            merge_shells(host, interiors, near)
     return VoxelGrid(labels=host, origin=spec.origin, pitch=spec.pitch)

@@ -299,7 +299,7 @@ def test_surface_matches_reference_on_small_meshes():
     }
     for name, mesh in meshes.items():
         for res in (16, 23):
-            grid = voxelize(mesh, res)
+            grid = voxelize(mesh, res, fill="flood")  # the surface as marked, no shell merging
             try:
                 assert_surface_matches_reference(grid, mesh.vertices, mesh.faces)
             except AssertionError as exc:
@@ -316,7 +316,7 @@ def test_surface_matches_reference_on_lattice_triangles(quarters, seed):
     if rng.random() < 0.3:
         tri[2] = tri[0] + rng.integers(0, 3) * (tri[1] - tri[0]) / 2  # collinear
     mesh = merge(frame_points([0, 0, 0], [16, 16, 16]), Mesh(tri, [[0, 1, 2]]))
-    grid = voxelize(mesh, 16)
+    grid = voxelize(mesh, 16, fill="flood")
     assert grid.pitch == 1.0 and np.all(grid.origin == -1.0)
     assert_surface_matches_reference(grid, mesh.vertices, mesh.faces)
 

@@ -297,14 +297,17 @@ def mark_surface(
 def fill_by_winding(
     mesh: wp.uint64,
     shape: wp.vec3i,
+    candidates: wp.array3d(dtype=wp.uint8),
     labels: wp.array3d(dtype=wp.uint8),
     out_labels: wp.array3d(dtype=wp.uint8),
 ):
-    """Label 2 on each empty voxel whose centre the mesh winds around (winding
-    number > 1/2), for meshes with holes, where a flood fill from the margin
-    would leak in. The mesh is in grid coordinates (voxel units)."""
+    """Label 2 on each empty candidate voxel whose centre the mesh winds
+    around (winding number > 1/2), for meshes with holes, where a flood fill
+    from the margin would leak in. The mesh is in grid coordinates (voxel
+    units). Voxels that are not candidates are known to be outside and skip
+    the (costly) query."""
     i, j, k = wp.tid()
-    if labels[i, j, k] != wp.uint8(0):
+    if labels[i, j, k] != wp.uint8(0) or candidates[i, j, k] == wp.uint8(0):
         return
     if i == 0 or j == 0 or k == 0 or i == shape[0] - 1 or j == shape[1] - 1 or k == shape[2] - 1:
         return  # the margin stays empty
