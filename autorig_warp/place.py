@@ -377,9 +377,13 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
         pts = limb_path(chest, landmarks.index[f"hand_{side}"])
         chain = _chain(rig, hand, branch)
         if len(chain) >= 3:
-            chord = pts[-1] - pts[0]
-            off = pts - pts[0]
-            dist = np.linalg.norm(off - np.outer(off @ chord / (chord @ chord), chord), axis=1)
+            # the shoulder is in the path's first half; the hand's own bend
+            # (fingers pointing forward or down) must not pull the chord
+            s = _arc(pts)
+            half = max(2, int(np.searchsorted(s, 0.6 * s[-1])))
+            chord = pts[half] - pts[0]
+            off = pts[:half] - pts[0]
+            dist = np.linalg.norm(off - np.outer(off @ chord / max(chord @ chord, 1e-12), chord), axis=1)
             corner = int(np.argmax(dist))
             upper = chain[-3]
             out[upper] = pts[corner]
