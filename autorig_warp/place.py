@@ -225,6 +225,34 @@ def extend_tip(points: np.ndarray, grid: VoxelGrid, *, back: float = 0.1) -> np.
     return tip
 
 
+#: Where along the path from the chest to the top of the head the neck's
+#: narrowest point is sought (fractions of the path's arc length).
+NECK_WINDOW = (0.15, 0.65)
+
+
+def _narrowest(points: np.ndarray, grid: VoxelGrid, window: tuple) -> int | None:
+    """Index of the path point, within ``window`` (fractions of arc length),
+    farthest inside the solid's narrowest cross-section: the smallest
+    distance to the outside, from a distance transform of the solid around
+    the path."""
+    from scipy import ndimage
+
+    s = _arc(points)
+    if s[-1] == 0:
+        return None
+    sel = np.flatnonzero((s >= window[0] * s[-1]) & (s <= window[1] * s[-1]))
+    if len(sel) < 3:
+        return None
+    idx = np.floor((points - grid.origin) / grid.pitch).astype(int)
+    margin = 3 + int(0.15 * (grid.shape[1] - 2))  # wide enough to see the neck's sides
+    lo = np.maximum(idx.min(axis=0) - margin, 0)
+    hi = np.minimum(idx.max(axis=0) + margin + 1, grid.shape)
+    sub = grid.solid[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
+    depth = ndimage.distance_transform_edt(np.pad(sub, 1))[1:-1, 1:-1, 1:-1]
+    at = np.clip(idx[sel] - lo, 0, np.array(sub.shape) - 1)
+    return int(sel[np.argmin(depth[tuple(at.T)])])
+
+
 def _smooth(points: np.ndarray, width: int = 2) -> np.ndarray:
     """Moving average along a voxel path (ends kept): voxel staircases would
     otherwise count diagonal steps as longer than they are."""
@@ -306,7 +334,8 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
       On each, a joint goes where its arc length along the template chain, as
       a fraction of the chain's length, falls along the skeleton path: elbows
       and knees land where the template's bone lengths put them, on the
-      limb's medial line.
+      limb's medial line. The head joint goes to the neck's narrowest point,
+      the neck joint between it and the chest by bone length.
     * Fingers and toes (and any other joint below a hand or foot) follow
       their hand or foot by the similarity (rotation, uniform scale) taking
       the template's hand-to-tip vector to the fitted one.
@@ -367,8 +396,17 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
     if branch != root:
         lay(_smooth(outward(gpos[tree_path(graph, pelvis, chest)])), [root] + _chain(rig, branch, root))
     out[branch] = gpos[chest]
-    # neck and head, up to the top of the head
-    lay(limb_path(chest, landmarks.index["head"]), [branch] + _chain(rig, roles.head, branch) + [ends["head"]])
+    # neck and head, up to the top of the head; the head joint (the top of
+    # the neck) at the neck's narrowest point, which is where it is on bodies
+    # of any proportions (a toon's big head moves it far from the template's)
+    pts = limb_path(chest, landmarks.index["head"])
+    head_chain = _chain(rig, roles.head, branch)
+    neck = _narrowest(pts, grid, NECK_WINDOW)
+    if neck is not None and len(head_chain) >= 1:
+        lay(pts[: neck + 1], [branch] + head_chain)
+        lay(pts[neck:], [roles.head, ends["head"]])
+    else:
+        lay(pts, [branch] + head_chain + [ends["head"]])
     arm_depth, knee_depth, hips = [], [], []
     for side in ("l", "r"):
         # arms: the shoulder ball where the path from the chest turns into the
