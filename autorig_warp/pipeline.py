@@ -10,7 +10,7 @@ import numpy as np
 from .errors import InputError
 from .types import FitResult, Mesh, Rig
 
-__all__ = ["fit_rig", "default_template", "METHODS"]
+__all__ = ["fit_rig", "default_template", "detach_props", "METHODS"]
 
 METHODS = ("articulated", "paper")
 
@@ -21,6 +21,33 @@ def default_template() -> Rig:
     from .io.rig import load_rig
 
     return load_rig(data_path(TEMPLATE_RIG))
+
+
+def detach_props(mesh: Mesh, grid, resolution: int, *, device: str = "cpu") -> tuple:
+    """Keep only the body: the shells whose voxels lie in the largest solid
+    piece of the grid. A separate object (a floating prop, a base plate
+    apart from the feet) would otherwise widen the grid, shift its lattice
+    and lower the body's resolution; without it the body is voxelized as if
+    alone. Returns (mesh, grid, number of shells dropped)."""
+    from scipy import ndimage
+
+    from .voxelize import mesh_shells, voxelize
+
+    lab, n = ndimage.label(grid.solid, structure=np.ones((3, 3, 3), bool))
+    if n <= 1:
+        return mesh, grid, 0
+    main = int(np.argmax(np.bincount(lab.ravel())[1:])) + 1
+    shells, _, face_shell, _ = mesh_shells(mesh)
+    idx = np.floor((mesh.vertices[mesh.faces[:, 0]] - grid.origin) / grid.pitch).astype(int)
+    idx = np.clip(idx, 0, np.array(grid.shape) - 1)
+    in_main = lab[tuple(idx.T)] == main
+    # a shell belongs to the body when most of its triangles' first corners do
+    share = np.bincount(face_shell, weights=in_main, minlength=shells) / np.maximum(np.bincount(face_shell, minlength=shells), 1)
+    keep = share[face_shell] > 0.5
+    if keep.all() or not keep.any():
+        return mesh, grid, 0
+    body = Mesh(vertices=mesh.vertices, faces=mesh.faces[keep], to_source=mesh.to_source, name=mesh.name)
+    return body, voxelize(body, resolution, device=device), int((share <= 0.5).sum())
 
 
 def fit_rig(
@@ -108,6 +135,9 @@ def fit_rig(
 
     t = clock()
     grid = voxelize(mesh, resolution, device=device)
+    dropped = 0
+    if method != "paper":
+        mesh, grid, dropped = detach_props(mesh, grid, resolution, device=device)
     timings["voxelize"] = clock() - t
     t = clock()
     skeleton = thin(grid, order=order, device=device)
@@ -133,7 +163,8 @@ def fit_rig(
         # the stages work +Y up; the user gets the rig in the file's own frame
         rot = mesh.to_source
         fitted = fitted.replace(positions=fitted.positions @ rot.T, end_sites=fitted.end_sites @ rot.T)
-    settings = dict(resolution=resolution, order=order, device=device, method=method, mesh=mesh.name)
+    settings = dict(resolution=resolution, order=order, device=device, method=method, mesh=mesh.name,
+                    shells_dropped=dropped)
     return FitResult(
         rig=fitted,
         template=template,

@@ -232,9 +232,10 @@ NECK_WINDOW = (0.15, 0.65)
 
 def _narrowest(points: np.ndarray, grid: VoxelGrid, window: tuple) -> int | None:
     """Index of the path point, within ``window`` (fractions of arc length),
-    farthest inside the solid's narrowest cross-section: the smallest
-    distance to the outside, from a distance transform of the solid around
-    the path."""
+    where the solid is narrowest: the smallest distance to the outside, from
+    a distance transform of the solid around the path. Among the points
+    within a third of a voxel of that smallest distance, the middle one, so
+    that a flat profile does not make the choice jump."""
     from scipy import ndimage
 
     s = _arc(points)
@@ -250,7 +251,9 @@ def _narrowest(points: np.ndarray, grid: VoxelGrid, window: tuple) -> int | None
     sub = grid.solid[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
     depth = ndimage.distance_transform_edt(np.pad(sub, 1))[1:-1, 1:-1, 1:-1]
     at = np.clip(idx[sel] - lo, 0, np.array(sub.shape) - 1)
-    return int(sel[np.argmin(depth[tuple(at.T)])])
+    radius = depth[tuple(at.T)]
+    near = np.flatnonzero(radius <= radius.min() + 1 / 3)
+    return int(sel[near[0]])
 
 
 def _smooth(points: np.ndarray, width: int = 2) -> np.ndarray:
@@ -402,7 +405,7 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
     pts = limb_path(chest, landmarks.index["head"])
     head_chain = _chain(rig, roles.head, branch)
     neck = _narrowest(pts, grid, NECK_WINDOW)
-    if neck is not None and len(head_chain) >= 1:
+    if neck is not None:
         lay(pts[: neck + 1], [branch] + head_chain)
         lay(pts[neck:], [roles.head, ends["head"]])
     else:

@@ -105,7 +105,7 @@ def _arrays(tm):
         (with_duplicated_vertices, 0.01, 0.01),
         (with_a_hole, 0.5, 0.1),
         (with_separate_limbs, 5.0, 1.5),
-        (with_a_floating_prop, 4.0, 1.5),
+        (with_a_floating_prop, 0.01, 0.01),  # the prop is detached: the body is voxelized alone
     ],
 )
 def test_imperfect_meshes_give_the_clean_bodys_rig(body, clean, make, max_dev, mean_dev):
