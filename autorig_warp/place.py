@@ -225,6 +225,10 @@ def extend_tip(points: np.ndarray, grid: VoxelGrid, *, back: float = 0.1) -> np.
     return tip
 
 
+#: How far back (fraction of the height) the direction to a foot's tip is
+#: taken: the length of a foot, not of a shin.
+FOOT_BACK = 0.04
+
 #: Where along the path from the chest to the top of the head the neck's
 #: narrowest point is sought (fractions of the path's arc length).
 NECK_WINDOW = (0.15, 0.65)
@@ -371,10 +375,10 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
     out = np.full((2 * n, 3), np.nan)
     out[root] = gpos[pelvis]
 
-    def limb_path(anchor_point: int, end_point: int) -> np.ndarray:
+    def limb_path(anchor_point: int, end_point: int, back: float = 0.1) -> np.ndarray:
         """The skeleton path from an anchor to a limb's end, continued to its tip."""
         pts = outward(gpos[tree_path(graph, anchor_point, end_point)])
-        return _smooth(np.vstack([pts, extend_tip(pts, grid)]))
+        return _smooth(np.vstack([pts, extend_tip(pts, grid, back=back)]))
 
     def lay(points: np.ndarray, template: list) -> None:
         """Joints ``template[1:]`` at their template arc-length fractions
@@ -440,7 +444,8 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
         # legs: the hip ball at the template's offset from the root, then the
         # knee and ankle along the leg's path from there
         foot = getattr(roles, f"foot_{side}")
-        pts = limb_path(pelvis, landmarks.index[f"foot_{side}"])
+        # the foot's skeleton turns forward at the ankle: aim its tip by the foot alone
+        pts = limb_path(pelvis, landmarks.index[f"foot_{side}"], back=FOOT_BACK)
         chain = _chain(rig, foot, root)
         if len(chain) >= 3:
             upper = chain[-3]

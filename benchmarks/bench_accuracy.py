@@ -105,6 +105,7 @@ def main(argv=None) -> int:
     parser.add_argument("--resolution", type=int, default=150, help="voxels along the height (default 150)")
     parser.add_argument("--poses", nargs="+", default=["T"], help="poses to include, e.g. T A, or 'all' (default T)")
     parser.add_argument("--method", default=None, help="passed to fit_rig as method= (default: the library's)")
+    parser.add_argument("--compare", default=None, help="also fit with this method (e.g. paper) and show it beside")
     parser.add_argument("--device", default=None, help="passed to fit_rig as device= (default: the library's, cpu)")
     parser.add_argument("--template", type=Path, default=data_path(TEMPLATE_RIG), help="rig to fit (default: bundled)")
     parser.add_argument("--baseline-center", choices=("bbox", "origin"), default="bbox",
@@ -150,9 +151,13 @@ def main(argv=None) -> int:
     other = (0.0, 0.0) if center is None else None
     other_name = "origin" if center is None else "bbox"
     results = {"fit": {}, "scaled": {}, "baseline": {}, f"base_{other_name}": {}}
+    cmp_key = f"fit_{args.compare}" if args.compare else None
+    if cmp_key:
+        results[cmp_key] = {}
     poses = {}
     header = (f"{'body':<28} {'pose':>4} {'fit %':>7} {'scaled %':>8} {'base %':>7} {'fit/base':>8} "
-              f"{other_name[:6] + ' %':>8} {'fit/' + other_name[:6]:>11} {'fit s':>6}  status")
+              f"{other_name[:6] + ' %':>8} {'fit/' + other_name[:6]:>11} {'fit s':>6}"
+              + (f" {args.compare[:8] + ' %':>10}" if cmp_key else "") + "  status")
     print(header)
     print("-" * len(header))
     for name, pose, mesh_path, truth_path in bodies:
@@ -182,12 +187,20 @@ def main(argv=None) -> int:
                 scaled = getattr(fitted, "scaled", None)
                 if scaled is not None:
                     results["scaled"][name] = evaluate(scaled, truth, height=height, label=name)
+            if cmp_key:
+                try:
+                    other_fit = fit_rig(mesh, template, **dict(kwargs, method=args.compare))
+                    results[cmp_key][name] = evaluate(other_fit.rig, truth, height=height, label=name)
+                except Exception as exc:  # noqa: BLE001
+                    status += f"; {args.compare} FAILED {one_line(exc)}"
         fit_e, sc_e, base_e = (results[k].get(name) for k in ("fit", "scaled", "baseline"))
         fit_c = fit_e.core_mean if fit_e else float("nan")
         b2 = results[f"base_{other_name}"][name].core_mean
         print(f"{name:<28} {pose:>4} {fmt(fit_c)} {fmt(sc_e.core_mean if sc_e else None, 8)} "
               f"{fmt(base_e.core_mean)} {fmt(ratio(fit_c, base_e.core_mean), 8, 3)} "
-              f"{fmt(b2, 8)} {fmt(ratio(fit_c, b2), 11, 3)} {fmt(seconds, 6, 1)}  {status}")
+              f"{fmt(b2, 8)} {fmt(ratio(fit_c, b2), 11, 3)} {fmt(seconds, 6, 1)}"
+              + (f" {fmt(results[cmp_key][name].core_mean if name in results[cmp_key] else None, 10)}" if cmp_key else "")
+              + f"  {status}")
         missing = sorted(set(fit_e.core_missing if fit_e else ()) | set(base_e.core_missing))
         if missing:
             print(f"{'':<28}      core joints not matched: {', '.join(missing)}")
@@ -215,7 +228,11 @@ def main(argv=None) -> int:
         print(f"{other_name}-centred baseline core mean over the same bodies: {np.mean(b2):.3f} %; fit / it: "
               f"mean of per-body ratios {np.mean(np.divide(fit_c, b2)):.3f}, ratio of means {np.mean(fit_c) / np.mean(b2):.3f}")
 
-    columns = [k for k in ("fit", "scaled", "baseline", f"base_{other_name}") if results[k]]
+    columns = [k for k in ("fit", cmp_key, "scaled", "baseline", f"base_{other_name}") if k and results[k]]
+    if cmp_key and results[cmp_key]:
+        vals = [e.core_mean for e in results[cmp_key].values()]
+        print(f"{args.compare} method core mean over {len(vals)} bodies: {np.mean(vals):.3f} %  "
+              f"(max body {max(vals):.2f} %)")
     per_joint = {k: mean_by_joint(results[k].values()) for k in columns}
     order = list(per_joint[columns[0]])  # worst first by the first column (fit when there is one)
     print()
