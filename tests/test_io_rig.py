@@ -9,7 +9,6 @@ import pytest
 
 from autorig_warp.data import data_path
 from autorig_warp.errors import InputError
-from autorig_warp.io import rig as rig_module
 from autorig_warp.io.bvh import format_bvh, parse_bvh, read_bvh
 from autorig_warp.io.rig import load_rig, rig_to_json, save_rig
 from autorig_warp.types import Rig
@@ -399,7 +398,9 @@ def test_save_rig_is_atomic(tmp_path, monkeypatch):
     def broken_replace(src, dst):
         raise OSError("disk full")
 
-    monkeypatch.setattr(rig_module.os, "replace", broken_replace)
+    import autorig_warp.io.atomic as atomic_module  # save_rig writes through atomic_path
+
+    monkeypatch.setattr(atomic_module.os, "replace", broken_replace)
     with pytest.raises(OSError, match="disk full"):
         save_rig(rig, target)
     assert target.read_text() == "old content"

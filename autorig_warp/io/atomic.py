@@ -1,4 +1,5 @@
-"""Write files so that a failure leaves nothing half-written behind."""
+"""Files in and out: inputs checked once, outputs written so that a failure
+leaves nothing half-written behind."""
 
 from __future__ import annotations
 
@@ -7,7 +8,19 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["atomic_path"]
+__all__ = ["atomic_path", "existing_file"]
+
+
+def existing_file(path) -> Path:
+    """``path`` as a Path, or one ``InputError`` line when it is not a file."""
+    from ..errors import InputError
+
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: no such file")
+    if not path.is_file():
+        raise InputError(f"{path}: not a file")
+    return path
 
 
 @contextmanager

@@ -37,6 +37,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..types import Mesh
+from .atomic import existing_file
 
 __all__ = ["load_mesh", "mesh_from_arrays", "SUFFIXES", "UP_AXES"]
 
@@ -216,11 +217,7 @@ def load_mesh(path, *, up: str = "y", front: str | None = None) -> Mesh:
     unchanged.
     """
     rot = _up_rotation(up, front)  # a bad `up` or `front` fails before any file work
-    path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: no such file")
-    if not path.is_file():
-        raise InputError(f"{path}: not a file")
+    path = existing_file(path)
     suffix = path.suffix.lower()
     if suffix not in SUFFIXES:
         raise InputError(f"{path}: unknown mesh format {path.suffix!r}; expected one of {', '.join(SUFFIXES)}")

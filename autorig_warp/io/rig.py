@@ -21,14 +21,13 @@ from __future__ import annotations
 import heapq
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
 from ..types import Rig
+from .atomic import atomic_path, existing_file
 from .bvh import format_bvh, read_bvh
 from .roles import find_roles
 
@@ -68,11 +67,7 @@ def load_rig(path, *, roles: dict | None = None, rig: str | None = None) -> Rig:
         file, or explicit ``roles`` that name unknown roles or joints, or
         leave roles that cannot be found.
     """
-    path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: no such file")
-    if not path.is_file():
-        raise InputError(f"{path}: not a file")
+    path = existing_file(path)
     suffix = path.suffix.lower()
     if suffix == ".bvh":
         if rig is not None:
@@ -140,17 +135,9 @@ def save_rig(rig: Rig, path) -> Path:
     folder = path.parent
     if not folder.is_dir():
         raise InputError(f"{path}: the folder {folder} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", encoding="utf-8", newline="\n") as f:
             f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
     return path
 
 
