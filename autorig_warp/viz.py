@@ -1130,10 +1130,6 @@ def save(plotter, path, *, colors: int | None = None, scale: float | None = None
     data = to_png(plotter, colors=colors, scale=scale)
     with atomic_path(path) as tmp:
         Path(tmp).write_bytes(data)
-    # atomic_path's temporary file is private (0600); a figure is for anyone who can read the folder
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(path, 0o666 & ~umask)
     return path
 
 

@@ -44,36 +44,10 @@ from pathlib import Path
 
 import numpy as np
 
-from autorig_warp.data import TEMPLATE_RIG, data_path
+from autorig_warp.data import TEMPLATE_RIG, data_path, find_bodies
 from autorig_warp.evaluate import CORE_JOINTS, evaluate, mean_by_joint, naive_baseline, recorded_height
-from autorig_warp.io.mesh import SUFFIXES, load_mesh
+from autorig_warp.io.mesh import load_mesh
 from autorig_warp.io.rig import load_rig
-
-
-def find_bodies(folder: Path) -> list:
-    """(name, pose, mesh path, truth path) of the bodies in ``folder``.
-
-    The bodies of ``manifest.json`` when there is one, else every ``NAME.json``
-    with a mesh ``NAME.<suffix>`` beside it. The pose comes from the manifest,
-    else the body JSON's ``"pose"``, else "?".
-    """
-    manifest = folder / "manifest.json"
-    poses = {}
-    if manifest.is_file():
-        entries = json.loads(manifest.read_text())["bodies"]
-        names = [b["name"] for b in entries]
-        poses = {b["name"]: b.get("pose") for b in entries}
-    else:
-        names = sorted(p.stem for p in folder.glob("*.json") if not p.stem.startswith("template"))
-    bodies = []
-    for name in names:
-        truth = folder / f"{name}.json"
-        mesh = next((folder / f"{name}{s}" for s in SUFFIXES if (folder / f"{name}{s}").is_file()), None)
-        if mesh is None or not truth.is_file():
-            continue
-        pose = poses.get(name) or json.loads(truth.read_text()).get("pose") or "?"
-        bodies.append((name, str(pose), mesh, truth))
-    return bodies
 
 
 def load_fit_rig():

@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
 import math
 import os
 import platform
@@ -73,44 +72,12 @@ PAPER_TABLE = (
 )
 PAPER_MACHINE = "HP Turion 64 X2 laptop, 2 GB, Windows XP, as a Maya plugin (2008)"
 
-SUFFIXES = (".ply", ".obj", ".stl", ".off", ".glb", ".gltf")
-
 CSV_FIELDS = (
     ["body", "pose", "triangles", "method", "resolution", "grid_x", "grid_y", "grid_z", "surface_voxels", "filled_voxels",
      "skeleton_voxels", "graph_points", "end_points", "junctions", "ok", "failure", "core_error_pct",
      "scaled_core_error_pct", "baseline_core_error_pct"]
     + [f"t_{s}_s" for s in STAGES] + ["t_total_s", "repeats", "device"]
 )
-
-
-# ---------------------------------------------------------------------------
-# bodies
-
-
-def find_bodies(folder) -> list:
-    """(name, pose, mesh path, truth JSON path) of the bodies in ``folder``.
-
-    The bodies of its ``manifest.json`` when there is one, else every
-    ``NAME.json`` (but ``template*``) with a mesh ``NAME.<suffix>`` beside it.
-    """
-    folder = Path(folder)
-    manifest = folder / "manifest.json"
-    poses = {}
-    if manifest.is_file():
-        entries = json.loads(manifest.read_text(encoding="utf-8"))["bodies"]
-        names = [str(b["name"]) for b in entries]
-        poses = {str(b["name"]): b.get("pose") for b in entries}
-    else:
-        names = sorted(p.stem for p in folder.glob("*.json") if not p.stem.startswith("template"))
-    bodies = []
-    for name in names:
-        truth = folder / f"{name}.json"
-        mesh = next((folder / f"{name}{s}" for s in SUFFIXES if (folder / f"{name}{s}").is_file()), None)
-        if mesh is None or not truth.is_file():
-            continue
-        pose = poses.get(name) or json.loads(truth.read_text(encoding="utf-8")).get("pose") or "?"
-        bodies.append((name, str(pose), mesh, truth))
-    return bodies
 
 
 # ---------------------------------------------------------------------------
@@ -659,6 +626,8 @@ def main(argv=None) -> int:
     if not folder.is_dir():
         print(f"error: {folder} is not a folder", file=sys.stderr)
         return 2
+    from autorig_warp.data import find_bodies
+
     bodies = find_bodies(folder)
     if not bodies:
         print(f"error: no body (NAME.json with a mesh NAME.ply/.obj/... beside it) in {folder}", file=sys.stderr)

@@ -27,7 +27,7 @@ from pathlib import Path
 from IPython.display import Image, display
 
 from autorig_warp import viz
-from autorig_warp.data import BODIES, data_path
+from autorig_warp.data import BODIES, data_path, find_bodies
 
 HERE = Path.cwd()
 BENCH = next((p / "benchmarks" for p in (HERE, *HERE.parents) if (p / "benchmarks" / "resolution_sweep.py").is_file()),
@@ -40,7 +40,7 @@ import resolution_sweep as study  # noqa: E402
 RESOLUTIONS = [int(r) for r in os.environ.get("AUTORIG_NB_RESOLUTIONS", ",".join(map(str, study.RESOLUTIONS))).split(",")]
 REPEATS = int(os.environ.get("AUTORIG_NB_REPEATS", "5"))
 NAMES = os.environ.get("AUTORIG_NB_BODIES", ",".join(BODIES)).split(",")
-bodies = [b for b in study.find_bodies(data_path()) if b[0] in NAMES]
+bodies = [b for b in find_bodies(data_path()) if b[0] in NAMES]
 print(f"{len(bodies)} bodies: {', '.join(b[0] for b in bodies)}")
 print(f"R = {RESOLUTIONS}, {REPEATS} timed fits each")
 
