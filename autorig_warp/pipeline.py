@@ -20,7 +20,8 @@ def default_template() -> Rig:
     from .data import TEMPLATE_RIG, data_path
     from .io.rig import load_rig
 
-    return load_rig(data_path(TEMPLATE_RIG))
+    # BVH has no unit field; this one is in metres (template_rig.json says so)
+    return load_rig(data_path(TEMPLATE_RIG)).replace(units="m")
 
 
 def detach_props(mesh: Mesh, grid, resolution: int, *, device: str = "cpu") -> tuple:
@@ -59,6 +60,7 @@ def fit_rig(
     order: str = "paper",
     up: str = "y",
     front: str | None = None,
+    units: str | None = None,
     device: str = "cpu",
 ) -> FitResult:
     """Fit a rig to a mesh: §2 voxelize, §3 thin, §4 graph and correspondence,
@@ -85,6 +87,12 @@ def fit_rig(
     up, front : str
         Up axis and facing axis of a mesh given as a path (see
         :func:`~autorig_warp.io.mesh.load_mesh`).
+    units : str, optional
+        Length unit of the mesh, recorded on the fitted rig. A mesh file does
+        not say; by default the template's unit is kept when the mesh is
+        within a factor 3 of the template's height (the same unit, most
+        likely), and left unknown ("") otherwise (a body in centimetres fitted
+        with a rig in metres).
     device : str
         Warp device for the kernels.
 
@@ -159,6 +167,11 @@ def fit_rig(
         fitted = place_joints(template, graph, grid, landmarks)
         timings["place"] = clock() - t
 
+    if units is None:
+        pts = np.vstack([template.positions, template.end_sites])
+        ratio = mesh.height / max(float(np.ptp(pts[np.isfinite(pts).all(axis=1), 1])), 1e-300)
+        units = template.units if 1 / 3 <= ratio <= 3 else ""
+    fitted = fitted.replace(units=str(units))
     if not np.allclose(mesh.to_source, np.eye(3)):
         # the stages work +Y up; the user gets the rig in the file's own frame
         rot = mesh.to_source

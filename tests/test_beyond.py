@@ -45,6 +45,8 @@ def test_units_and_offsets_give_the_same_fit_relative_to_height(body, clean, sca
     ref, _, height = clean
     worst = np.abs(back - ref.rig.positions).max() / height * 100
     assert worst < 0.1, f"a joint moved {worst:.3g} % of the height (tolerance 0.1 %)"
+    # the template's metres are not claimed for a body a hundred times larger
+    assert result.rig.units == ("m" if scale == 1.0 else "")
 
 
 # --- imperfect meshes ----------------------------------------------------------------
@@ -82,6 +84,14 @@ def with_separate_limbs(tm):
     ])
 
 
+def with_a_shirt(tm):
+    """Clothes as a separate shell: the torso's surface pushed out 1.2 cm."""
+    piece = trimesh.boolean.intersection([tm, trimesh.creation.box(bounds=[[-0.3, 0.95, -1], [0.3, 1.45, 1]])],
+                                         engine="manifold")
+    return trimesh.util.concatenate([tm, trimesh.Trimesh(piece.vertices + 0.012 * piece.vertex_normals, piece.faces,
+                                                         process=False)])
+
+
 def with_a_floating_prop(tm):
     return trimesh.util.concatenate([tm, trimesh.creation.box((0.3, 0.3, 0.3)).apply_translation([1.4, 0.3, 0.0])])
 
@@ -105,6 +115,7 @@ def _arrays(tm):
         (with_duplicated_vertices, 0.01, 0.01),
         (with_a_hole, 0.5, 0.1),
         (with_separate_limbs, 5.0, 1.5),
+        (with_a_shirt, 2.5, 1.0),  # a thicker torso: its joints move a little
         (with_a_floating_prop, 0.01, 0.01),  # the prop is detached: the body is voxelized alone
     ],
 )

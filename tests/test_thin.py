@@ -228,11 +228,12 @@ def blobs(draw):
         lo = [draw(st.integers(0, n - 2)) for _ in range(3)]
         hi = [draw(st.integers(l + 1, n)) for l in lo]
         m[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]] = True
-    if draw(st.booleans()):
+    holes = draw(st.booleans())
+    if holes:
         # punch random holes to make tunnels and cavities
         rng = np.random.default_rng(draw(st.integers(0, 2**31)))
         m &= rng.random(m.shape) > 0.15
-    return m
+    return m, holes
 
 
 def check_thin_result(m, out):
@@ -249,11 +250,18 @@ def check_thin_result(m, out):
 
 @settings(max_examples=60, deadline=None)
 @given(blobs(), st.sampled_from(["paper", "distance"]))
-def test_topology_preserved_and_result_thin(m, order):
+def test_topology_preserved_and_result_thin(blob, order):
+    m, holes = blob
     before = m.copy()
     out, _ = thin_mask(m, order=order)
     assert np.array_equal(m, before), "input modified"
     check_thin_result(m, out)
+    # A union of boxes thins to curves: no 2x2x2 block. Punched with random
+    # holes, a shape can force one: about 1 in 1500 such shapes keeps a block
+    # whose 8 voxels are all non-simple (deleting any would change the
+    # topology), which check_thin_result has already accepted as thin.
+    if not holes:
+        assert not has_2x2x2_block(out), "a 2x2x2 block of voxels is left"
 
 
 # --- bundled bodies ---------------------------------------------------------------
