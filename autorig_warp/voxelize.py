@@ -225,14 +225,22 @@ def mesh_shells(mesh: Mesh) -> tuple:
     weld[order] = np.cumsum(new) - 1
     n = int(weld.max()) + 1 if len(weld) else 0
     f = weld[mesh.faces]
-    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
-    edges = edges[edges[:, 0] != edges[:, 1]]
-    keys = np.sort(edges[:, 0] * n + edges[:, 1])
+    a = np.minimum(f, f[:, [1, 2, 0]]).ravel()
+    b = np.maximum(f, f[:, [1, 2, 0]]).ravel()
+    real = a != b
+    a, b = a[real], b[real]
+    keys = a * n + b
+    keys.sort()
     starts = np.flatnonzero(np.concatenate([[True], keys[1:] != keys[:-1], [True]]))
     counts = np.diff(starts)
+    edges = np.column_stack([a, b])
     graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
     _, comp = connected_components(graph, directed=False)
-    shell_ids, face_shell = np.unique(comp[f[:, 0]], return_inverse=True)
+    first = comp[f[:, 0]]
+    if (first == first[0]).all():  # the common case, one shell: no sort needed
+        shell_ids, face_shell = first[:1], np.zeros(len(f), np.int64)
+    else:
+        shell_ids, face_shell = np.unique(first, return_inverse=True)
     single = keys[starts[:-1][counts == 1]]
     open_shell = np.zeros(len(shell_ids), bool)
     open_shell[np.searchsorted(shell_ids, comp[single // max(n, 1)])] = True
