@@ -249,7 +249,7 @@ def _narrowest(points: np.ndarray, grid: VoxelGrid, window: tuple) -> int | None
     if len(sel) < 3:
         return None
     idx = np.floor((points - grid.origin) / grid.pitch).astype(int)
-    margin = 3 + int(0.15 * (grid.shape[1] - 2))  # wide enough to see the neck's sides
+    margin = 3 + int(0.06 * (grid.shape[1] - 2))  # past the neck's sides (its radius is ~0.04 x height)
     lo = np.maximum(idx.min(axis=0) - margin, 0)
     hi = np.minimum(idx.max(axis=0) + margin + 1, grid.shape)
     sub = grid.solid[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
@@ -263,12 +263,14 @@ def _narrowest(points: np.ndarray, grid: VoxelGrid, window: tuple) -> int | None
 def _smooth(points: np.ndarray, width: int = 2) -> np.ndarray:
     """Moving average along a voxel path (ends kept): voxel staircases would
     otherwise count diagonal steps as longer than they are."""
-    if len(points) < 3 or width < 1:
+    n = len(points)
+    if n < 3 or width < 1:
         return points
-    out = points.copy()
-    for i in range(1, len(points) - 1):
-        lo, hi = max(0, i - width), min(len(points), i + width + 1)
-        out[i] = points[lo:hi].mean(axis=0)
+    c = np.vstack([np.zeros((1, 3)), np.cumsum(points, axis=0)])
+    i = np.arange(n)
+    lo, hi = np.maximum(i - width, 0), np.minimum(i + width + 1, n)
+    out = (c[hi] - c[lo]) / (hi - lo)[:, None]
+    out[0], out[-1] = points[0], points[-1]
     return out
 
 
@@ -511,19 +513,20 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
     return rig.replace(positions=positions, end_sites=end_sites, roles=roles)
 
 
-def _inside(points: np.ndarray, grid: VoxelGrid) -> np.ndarray:
-    """Move points outside the solid to the nearest non-empty voxel centre."""
+def _inside(points: np.ndarray, grid: VoxelGrid, *, reach: int = 12) -> np.ndarray:
+    """Move points outside the solid to the nearest non-empty voxel centre
+    (searched within ``reach`` voxels; farther, the point stays)."""
     idx = np.floor((points - grid.origin) / grid.pitch).astype(int)
     shape = np.array(grid.shape)
     valid = np.all((idx >= 0) & (idx < shape), axis=1)
     inside = np.zeros(len(points), bool)
     inside[valid] = grid.solid[tuple(idx[valid].T)]
-    if inside.all():
-        return points
-    from scipy.spatial import cKDTree
-
-    centres = grid.centers(np.argwhere(grid.solid))
-    _, k = cKDTree(centres).query(points[~inside])
     out = points.copy()
-    out[~inside] = centres[k]
+    for i in np.flatnonzero(~inside):
+        lo = np.clip(idx[i] - reach, 0, shape)
+        hi = np.clip(idx[i] + reach + 1, 0, shape)
+        near = np.argwhere(grid.solid[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]])
+        if len(near):
+            centres = grid.origin + (near + lo + 0.5) * grid.pitch
+            out[i] = centres[np.argmin(np.linalg.norm(centres - points[i], axis=1))]
     return out
