@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     wp.config.log_level = wp.LOG_WARNING
     import autorig_warp as ar
     from autorig_warp import viz
-    from autorig_warp.data import data_path
+    from autorig_warp.data import data_path, find_bodies
 
     args.out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="readme_figures_"))
@@ -85,7 +85,7 @@ def main(argv=None) -> int:
         sys.path.insert(0, str(Path(__file__).resolve().parent))
         import resolution_sweep as study
 
-        rows, info = study.sweep(study.find_bodies(data_path()), study.RESOLUTIONS, methods=study.METHODS,
+        rows, info = study.sweep(find_bodies(data_path()), study.RESOLUTIONS, methods=study.METHODS,
                                  repeats=1, progress=True)
         study.plot(rows, tmp, info=info)
         name = "error_vs_resolution.png"
