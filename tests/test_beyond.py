@@ -207,3 +207,50 @@ def test_refusals_from_the_command_line_write_nothing(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "not a biped" in err[0]
     assert not (tmp_path / "out").exists()
+
+
+# --- frames, roles across rigs, the command line's method ------------------------------
+
+
+def test_a_body_facing_x_loaded_with_front_x_fits_like_the_original(body, clean, tmp_path):
+    # turn the body to face +X (its left then points -Z), as MaleBaseMesh does
+    turn = np.array([[0.0, 0, 1], [0, 1, 0], [-1, 0, 0]])  # +Z -> +X, +X -> -Z
+    path = tmp_path / "facing_x.ply"
+    trimesh.Trimesh(body.vertices @ turn.T, body.faces, process=False).export(path)
+    mesh = ar.load_mesh(path, front="x")
+    np.testing.assert_allclose(mesh.vertices, body.vertices, atol=1e-6)
+    result = ar.fit_rig(path, front="x")
+    # the rig comes back in the file's frame: turn it back to compare
+    ref, _, height = clean
+    worst = np.abs(result.rig.positions @ turn - ref.rig.positions).max() / height * 100
+    assert worst < 0.01, f"{worst:.3g} % of the height"
+
+
+def test_front_must_be_horizontal():
+    with pytest.raises(ar.InputError, match="front .* must be horizontal"):
+        mesh_from_arrays([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], up="y", front="y")
+
+
+def test_roles_compare_rigs_with_different_names():
+    from autorig_warp.evaluate import ROLE_JOINTS, evaluate_roles
+
+    mixamo = ar.load_rig(data_path(BODY + ".json"))
+    cmu = ar.load_rig(data_path(BODY + ".json"), rig="cmu_mb")
+    same = evaluate_roles(mixamo, mixamo, height=1.81)
+    assert set(same) == set(ROLE_JOINTS) and max(same.values()) == 0
+    across = evaluate_roles(mixamo, cmu, height=1.81)
+    # the same body's two rigs put hands, feet, elbows and knees at the same places
+    for role in ("hand_l", "hand_r", "foot_l", "foot_r", "elbow_l", "knee_r"):
+        assert across[role] < 1.0, (role, across[role])
+
+
+def test_command_line_method_option(tmp_path, capsys):
+    import json
+
+    from autorig_warp.cli import main
+
+    for method in ("paper", "articulated"):
+        out = tmp_path / method
+        assert main(["fit", str(data_path(BODY + ".ply")), "--out", str(out), "--method", method, "-r", "100"]) == 0
+        assert json.loads((out / "rig.json").read_text())["settings"]["method"] == method
+    capsys.readouterr()
