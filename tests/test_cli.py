@@ -94,3 +94,24 @@ def test_module_entry_point_runs_without_traceback(tmp_path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and proc.stderr.strip().splitlines()[-1].startswith("autorig: error:")
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_eval_folder_form(tmp_path, capsys):
+    fits = tmp_path / "fits"
+    rc, _, err = run(["fit", BODY, "--out", fits / "dev00_male_avg_T", "--resolution", 100], capsys)
+    assert rc == 0, err
+    rc, stdout, err = run(["eval", fits, data_path()], capsys)
+    assert rc == 0, err
+    assert "dev00_male_avg_T" in stdout
+
+
+def test_a_rig_without_roles_is_one_line(tmp_path, capsys):
+    rig = tmp_path / "odd.json"
+    rig.write_text(json.dumps({"units": "m", "joints": [
+        {"name": "a", "parent": None, "position": [0, 1, 0]},
+        {"name": "b", "parent": "a", "position": [0, 1.5, 0]},
+    ]}))
+    rc, _, err = run(["fit", BODY, "--rig", rig, "--out", tmp_path / "out"], capsys)
+    lines = err.strip().splitlines()
+    assert rc == 2 and len(lines) == 1 and "roles" in lines[0]
+    assert not (tmp_path / "out").exists()
