@@ -336,15 +336,20 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
     * Chains: spine (root to that branch joint) along the skeleton path pelvis
       to chest; neck and head (branch joint to the head's end site) along the
       path chest to head end, continued to the top of the head
-      (:func:`extend_tip`); each arm (branch joint, clavicle, upper arm,
-      forearm, hand, longest finger's tip) along the path chest to the hand
-      end, continued to the finger tips; each leg (root, thigh, shin, foot,
-      toe tip) along the path pelvis to the foot end, continued to the toes.
+      (:func:`extend_tip`); each arm (upper arm, forearm, hand, longest
+      finger's tip) along the path chest to the hand end, from where the
+      path turns into the arm, continued to the finger tips; each leg (thigh,
+      shin, foot, toe tip) along the path pelvis to the foot end, continued
+      to the toes.
       On each, a joint goes where its arc length along the template chain, as
       a fraction of the chain's length, falls along the skeleton path: elbows
       and knees land where the template's bone lengths put them, on the
       limb's medial line. The head joint goes to the neck's narrowest point,
       the neck joint between it and the chest by bone length.
+    * Shoulder and hip balls: at the template's offsets from the chest and
+      the pelvis (across and up, scaled by the height), at the depth of their
+      limb's path; clavicles (and any joint between) follow by the similarity
+      of chest-to-shoulder. The torso's depth comes from the limbs (below).
     * Fingers and toes (and any other joint below a hand or foot) follow
       their hand or foot by the similarity (rotation, uniform scale) taking
       the template's hand-to-tip vector to the fitted one.
@@ -418,8 +423,8 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
         lay(pts, [branch] + head_chain + [ends["head"]])
     arm_depth, knee_depth, hips = [], [], []
     for side in ("l", "r"):
-        # arms: the shoulder ball where the path from the chest turns into the
-        # arm (its point farthest from the chord chest-to-hand, in any arm pose)
+        # arms: laid from the point where the path from the chest turns into
+        # the arm (its point farthest from the chord, in any arm pose)
         hand = getattr(roles, f"hand_{side}")
         pts = limb_path(chest, landmarks.index[f"hand_{side}"])
         chain = _chain(rig, hand, branch)
@@ -484,20 +489,12 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
         if len(chain) >= 3:
             follow(root, chain[-3], chain[:-3])
 
-    # below each hand and foot: follow it by a similarity
+    # below each hand and foot (fingers, toes) and above the neck: follow by a similarity
     for role in ("hand_l", "hand_r", "foot_l", "foot_r", "head"):
         joint = getattr(roles, role)
-        tip = ends[role]
-        vt = tpos[tip] - tpos[joint]
-        vf = out[tip] - out[joint]
-        if np.linalg.norm(vt) == 0 or np.linalg.norm(vf) == 0:
-            rot, s = np.eye(3), scale
-        else:
-            rot, s = _rotation(vt, vf), np.linalg.norm(vf) / np.linalg.norm(vt)
         sub = _subtree(rig, joint)
-        for i in np.concatenate([sub, sub + n]):
-            if np.isnan(out[i]).any() and np.isfinite(tpos[i]).all():
-                out[i] = out[joint] + s * rot @ (tpos[i] - tpos[joint])
+        todo = [i for i in np.concatenate([sub, sub + n]) if np.isnan(out[i]).any() and np.isfinite(tpos[i]).all()]
+        follow(joint, ends[role], todo)
 
     # everything else keeps its offset from its parent, scaled
     for i in range(n):
