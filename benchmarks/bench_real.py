@@ -10,7 +10,8 @@ Distances are in % of the model's height (JSON ``height``). Models whose
 category is not humanoid must be refused with a clear message; that is
 reported too.
 
-    python benchmarks/bench_real.py --folder ../shared/data/real
+    python benchmarks/bench_real.py                                # the four bundled models
+    python benchmarks/bench_real.py --folder ../shared/data/real   # all eight
 """
 
 from __future__ import annotations
@@ -34,7 +35,8 @@ def front_of(meta: dict) -> str | None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--folder", type=Path, required=True, help="models: NAME.json + NAME.ply")
+    ap.add_argument("--folder", type=Path, default=None,
+                    help="models: NAME.json + NAME.ply (default: the four bundled ones, autorig_warp/data/real)")
     ap.add_argument("--resolution", type=int, default=150)
     ap.add_argument("--methods", nargs="+", default=["articulated", "paper"])
     args = ap.parse_args(argv)
@@ -45,6 +47,8 @@ def main(argv=None) -> int:
     import autorig_warp as ar
     from autorig_warp.evaluate import ROLE_JOINTS, evaluate_roles
 
+    if args.folder is None:
+        args.folder = Path(ar.data_path()).parent / "real"
     if not args.folder.is_dir():
         print(f"error: {args.folder} is not a folder", file=sys.stderr)
         return 2

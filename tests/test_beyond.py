@@ -254,3 +254,28 @@ def test_command_line_method_option(tmp_path, capsys):
         assert main(["fit", str(data_path(BODY + ".ply")), "--out", str(out), "--method", method, "-r", "100"]) == 0
         assert json.loads((out / "rig.json").read_text())["settings"]["method"] == method
     capsys.readouterr()
+
+
+# --- artist-made characters (bundled: autorig_warp/data/real) ---------------------------
+
+REAL = data_path().parent / "real"
+
+
+def test_an_artists_a_pose_character_facing_x():
+    from autorig_warp.evaluate import evaluate_roles
+
+    result = ar.fit_rig(REAL / "MaleBaseMesh.ply", front="x")
+    truth = ar.load_rig(REAL / "MaleBaseMesh.json")
+    err = evaluate_roles(result.rig, truth, height=1.94)
+    paper = evaluate_roles(ar.fit_rig(REAL / "MaleBaseMesh.ply", front="x", method="paper").rig, truth, height=1.94)
+    mean = np.mean(list(err.values()))
+    # measured 2.3 % (the paper's method 10.4 %); elbows, knees and hands near the artist's
+    assert mean < 3.0 and mean < 0.5 * np.mean(list(paper.values())), (mean, err)
+    for role in ("elbow_l", "elbow_r", "knee_l", "knee_r", "hand_l", "hand_r"):
+        assert err[role] < 3.0, (role, err[role])
+
+
+@pytest.mark.parametrize("name, message", [("Fox", "not a biped"), ("RiggedSimple", "not a humanoid")])
+def test_artists_non_humanoids_are_refused(name, message):
+    with pytest.raises(ar.FitError, match=message):
+        ar.fit_rig(REAL / f"{name}.ply")
