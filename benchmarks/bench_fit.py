@@ -9,6 +9,8 @@ process cold and warm.
    start to exit, (a) cold: Warp's kernel cache pointed at an empty folder
    (WARP_CACHE_PATH), so the kernels compile; (b) warm: the normal cache,
    after one run has filled it. Median of ``--process-repeats`` runs each.
+3. Peak resident memory (``getrusage``'s maxrss) of this process and of the
+   largest command-line run.
 
     python benchmarks/bench_fit.py
     python benchmarks/bench_fit.py --folder ../shared/data/bodies_dev
@@ -31,6 +33,14 @@ def process_time(args, env) -> float:
     t = time.perf_counter()
     subprocess.run(args, env=env, check=True, capture_output=True)
     return time.perf_counter() - t
+
+
+def peak_rss_mib(who=None) -> float:
+    """Peak resident memory (MiB) of this process, or of its finished children."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_SELF if who is None else resource.RUSAGE_CHILDREN)
+    return usage.ru_maxrss / 1024  # kilobytes on Linux
 
 
 def main(argv=None) -> int:
@@ -74,6 +84,8 @@ def main(argv=None) -> int:
     share = {s: float(np.median([m[s] for _, _, m in totals])) for s in stages}
     print(f"median total {all_total:.4f} s; median share per stage: "
           + ", ".join(f"{s} {100 * share[s] / sum(share.values()):.0f}%" for s in stages))
+    print(f"peak resident memory of this process after the fits: {peak_rss_mib():.0f} MiB "
+          "(Python, numpy, scipy, trimesh and Warp included)")
 
     body = str(paths[0])
     with tempfile.TemporaryDirectory() as tmp:
@@ -88,7 +100,8 @@ def main(argv=None) -> int:
             warm.append(process_time(cmd, dict(os.environ)))
     print(f"`autorig fit {Path(body).name}` whole process (python start, imports, Warp init, fit, writing): "
           f"cold (empty kernel cache) median {np.median(cold):.2f} s of {len(cold)}, "
-          f"warm median {np.median(warm):.2f} s of {len(warm)}")
+          f"warm median {np.median(warm):.2f} s of {len(warm)}; peak resident memory of the largest run: "
+          f"{peak_rss_mib('children'):.0f} MiB")
     return 0
 
 
