@@ -81,12 +81,27 @@ def _write_fit(result, out: Path) -> list:
     return [out / "rig.json", out / "rig.bvh"]
 
 
+def _roles(text: str | None) -> dict | None:
+    """``"head=Head,hand_l=L_wrist"`` -> {"head": "Head", "hand_l": "L_wrist"}."""
+    if not text:
+        return None
+    pairs = [p.split("=", 1) for p in text.split(",") if p.strip()]
+    if any(len(p) != 2 or not p[0].strip() or not p[1].strip() for p in pairs):
+        raise InputError(f"--roles must look like 'head=JOINT,hand_l=JOINT,...', got {text!r}")
+    return {k.strip(): v.strip() for k, v in pairs}
+
+
 def _cmd_fit(args) -> int:
+    from .io.rig import load_rig
     from .pipeline import fit_rig
 
     if args.out.exists() and not args.out.is_dir():
         raise InputError(f"{args.out}: --out must be a folder, and this is a file")
-    result = fit_rig(args.mesh, args.rig, resolution=args.resolution, method=args.method, order=args.order,
+    roles = _roles(args.roles)
+    if roles and args.rig is None:
+        raise InputError("--roles names joints of the rig given with --rig; the bundled template needs none")
+    rig = load_rig(args.rig, roles=roles) if args.rig is not None else None
+    result = fit_rig(args.mesh, rig, resolution=args.resolution, method=args.method, order=args.order,
                      up=args.up, front=args.front)
     written = _write_fit(result, args.out)
     if args.figures:
@@ -157,6 +172,9 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("fit", help="fit a rig to a mesh; writes DIR/rig.json and DIR/rig.bvh")
     mesh_args(p)
     p.add_argument("--rig", type=Path, default=None, help="rig to fit (.bvh or .json; default: the bundled mixamo template)")
+    p.add_argument("--roles", default=None,
+                   help="joints of --rig that play each role, when their names do not say: "
+                        "'root=J,head=J,hand_l=J,hand_r=J,foot_l=J,foot_r=J' (any of them)")
     p.add_argument("--out", "-o", type=Path, required=True, help="output folder")
     p.add_argument("--method", default="articulated", choices=("articulated", "paper"),
                    help="articulated (default): joints along each limb's path; paper: the method as published")

@@ -115,3 +115,21 @@ def test_a_rig_without_roles_is_one_line(tmp_path, capsys):
     lines = err.strip().splitlines()
     assert rc == 2 and len(lines) == 1 and "roles" in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_roles_by_name_on_the_command_line(tmp_path, capsys):
+    # the template with its joints renamed to names no convention knows
+    from autorig_warp.io.rig import save_rig
+
+    template = load_rig(data_path("template_rig.bvh"))
+    odd = template.replace(names=[f"j{i}" for i in range(len(template))], roles=None)
+    path = tmp_path / "odd.json"
+    save_rig(odd, path)
+    rc, _, err = run(["fit", BODY, "--rig", path, "--out", tmp_path / "a", "-r", 100], capsys)
+    assert rc == 2 and "roles" in err
+    r = template.roles
+    spec = ",".join(f"{k}=j{getattr(r, k)}" for k in ("root", "head", "hand_l", "hand_r", "foot_l", "foot_r"))
+    rc, _, err = run(["fit", BODY, "--rig", path, "--roles", spec, "--out", tmp_path / "b", "-r", 100], capsys)
+    assert rc == 0, err
+    rc, _, err = run(["fit", BODY, "--rig", path, "--roles", "head", "--out", tmp_path / "c"], capsys)
+    assert rc == 2 and "--roles must look like" in err
