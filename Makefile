@@ -1,28 +1,18 @@
-# Two entry points a new user needs: `make demo` and `make test`.
-# Each creates .venv and installs the project into it when needed.
+# Shortcuts for dev.py, which needs nothing but Python and pip:
+#   make demo  = python3 dev.py demo      make test  = python3 dev.py test
 PYTHON ?= python3
-VENV := .venv
-BIN := $(VENV)/bin
-STAMP := $(VENV)/.installed
 
-$(STAMP): pyproject.toml
-	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e ".[test,bench]"
-	touch $(STAMP)
+.PHONY: demo test bench clean
+demo:
+	$(PYTHON) dev.py demo
 
-.PHONY: install demo test bench clean
-install: $(STAMP)
+test:
+	$(PYTHON) dev.py test
 
-demo: $(STAMP)
-	$(BIN)/autorig demo --out out/demo
-
-test: $(STAMP)
-	$(BIN)/python -m pytest -q
-
-bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_voxelize.py
-	$(BIN)/python benchmarks/bench_thin.py
+bench: test
+	.venv/bin/python benchmarks/bench_voxelize.py
+	.venv/bin/python benchmarks/bench_thin.py
+	.venv/bin/python benchmarks/bench_fit.py
 
 clean:
 	rm -rf out .pytest_cache

@@ -1,0 +1,52 @@
+"""The two entry points a new user needs, with nothing but Python and pip:
+
+    python3 dev.py demo     fit the template rig to a bundled body, write out/demo/
+    python3 dev.py test     run the test suite
+
+Each makes ``.venv/`` and installs the project into it (``pip install -e
+".[test,bench]"``) the first time, and again when ``pyproject.toml`` changes.
+Extra arguments go to the command (``python3 dev.py test -k thin``).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+VENV = ROOT / ".venv"
+BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
+PYTHON = BIN / ("python.exe" if os.name == "nt" else "python")
+STAMP = VENV / ".installed"
+
+
+def ensure_venv() -> None:
+    if not PYTHON.exists():
+        print(f"creating {VENV}", flush=True)
+        venv.EnvBuilder(with_pip=True).create(VENV)
+    project = ROOT / "pyproject.toml"
+    if not STAMP.exists() or STAMP.stat().st_mtime < project.stat().st_mtime:
+        print("installing autorig_warp and its test/benchmark extras into .venv", flush=True)
+        subprocess.run([str(PYTHON), "-m", "pip", "install", "-q", "--upgrade", "pip"], check=True)
+        subprocess.run([str(PYTHON), "-m", "pip", "install", "-q", "-e", f"{ROOT}[test,bench]"], check=True)
+        STAMP.touch()
+
+
+def main(argv: list) -> int:
+    if not argv or argv[0] not in ("demo", "test"):
+        print(__doc__, file=sys.stderr)
+        return 2
+    ensure_venv()
+    command, rest = argv[0], argv[1:]
+    if command == "demo":
+        args = [str(PYTHON), "-m", "autorig_warp", "demo", "--out", str(ROOT / "out" / "demo"), *rest]
+    else:
+        args = [str(PYTHON), "-m", "pytest", "-q", *rest]
+    return subprocess.run(args, cwd=ROOT).returncode
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
