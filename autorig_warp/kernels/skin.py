@@ -106,6 +106,7 @@ def joint_excess(
 @wp.kernel
 def seed_bones(
     coords: wp.array(dtype=wp.vec3i),
+    rows: wp.array(dtype=wp.int32),
     seg_a: wp.array(dtype=wp.vec3),
     seg_b: wp.array(dtype=wp.vec3),
     seg_bone: wp.array(dtype=wp.int32),
@@ -113,9 +114,11 @@ def seed_bones(
     out_dist: wp.array(dtype=vecsf),
     out_bone: wp.array(dtype=vecsi),
 ):
-    """Start every solid voxel's list: the bones whose segment passes within
-    ``radius`` voxels of its centre, at their exact distance; others empty."""
-    i = wp.tid()
+    """Start the lists of the solid voxels ``rows`` (the candidates near some
+    segment; the caller starts the others empty): the bones whose segment
+    passes within ``radius`` voxels of the voxel's centre, at their exact
+    distance; an empty list where none does."""
+    i = rows[wp.tid()]
     c = coords[i]
     p = wp.vec3(float(c[0]) + 0.5, float(c[1]) + 0.5, float(c[2]) + 0.5)
     ld = vecsf()
@@ -160,11 +163,15 @@ def relax_lists(
     using, and tracking them is most of the work.
 
     ``out_stamp[i]`` is the pass (``sweep``, counted from 1) in which voxel
-    ``i``'s list last changed, 0 for the seeds: a voxel none of whose
-    neighbours changed in this pass or the last one cannot change, and is
-    skipped, so a pass costs little once most of the solid has settled. A
-    racing read of a stamp on a parallel device only sees a newer pass, which
-    does not skip. ``out_changed[0]`` counts voxels whose list changed.
+    ``i``'s list last changed, 0 for the seeds and -1 for a voxel whose list
+    is still empty. A voxel merges only the neighbours that changed in this
+    pass or the last one: one that last changed in pass ``t <= sweep - 2``
+    was merged, final, in pass ``t + 1``, and an entry a list refused once it
+    refuses again (its last distance and its nearest only shrink). A voxel
+    with no such neighbour is skipped, so a pass costs little once most of
+    the solid has settled. A racing read of a stamp on a parallel device only
+    sees a newer pass, which merges more, not less. ``out_changed[0]`` counts
+    voxels whose list changed.
     """
     tid = wp.tid()
     i = tid
@@ -196,6 +203,8 @@ def relax_lists(
                 j = index_map[c[0] + dx, c[1] + dy, c[2] + dz]
                 if j < 0:
                     continue
+                if out_stamp[j] < sweep - 1:
+                    continue  # merged already, and unchanged since
                 step = wp.sqrt(float(steps))
                 nd = src_dist[j]
                 nb = src_bone[j]

@@ -61,6 +61,25 @@ class SolidDistances(NamedTuple):
     passes: int
 
 
+def _seed_candidates(index_map: np.ndarray, seg_a, seg_b) -> np.ndarray:
+    """Rows of the solid voxels that may lie within SEED_RADIUS of a segment
+    (grid coordinates): the 3 x 3 x 3 blocks around points every half voxel
+    along each segment. A centre within SEED_RADIUS (< 0.9) of a segment is
+    within 0.9 of one of those points in every axis, so in the block around
+    that point's voxel; the seed kernel then tests only these, not every
+    solid voxel against every segment."""
+    shape = np.array(index_map.shape)
+    pts = [np.linspace(a, b, max(2, int(np.ceil(2.0 * np.linalg.norm(b - a))) + 1)) for a, b in zip(seg_a, seg_b)]
+    if not pts:
+        return np.zeros(0, np.int32)
+    base = np.unique(np.floor(np.concatenate(pts)).astype(np.int64), axis=0)
+    offsets = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), -1).reshape(-1, 3)
+    cand = (base[:, None, :] + offsets[None]).reshape(-1, 3)
+    cand = cand[np.all((cand >= 0) & (cand < shape), axis=1)]
+    rows = index_map[tuple(cand.T)]
+    return np.unique(rows[rows >= 0]).astype(np.int32)
+
+
 def solid_distances(grid: VoxelGrid, seg_a, seg_b, seg_bone, *, device="cpu", sweep: str = "auto") -> SolidDistances:
     """Distance from bone segments to every solid voxel, through the solid.
 
@@ -102,23 +121,28 @@ def solid_distances(grid: VoxelGrid, seg_a, seg_b, seg_bone, *, device="cpu", sw
     to_grid = lambda p: ((np.asarray(p, np.float64) - grid.origin) / grid.pitch).astype(np.float32)  # noqa: E731
     w_coords = wp.array(coords, dtype=wp.vec3i, device=device)
     w_map = wp.array(index_map, dtype=wp.int32, device=device)
-    dist = wp.empty(n, dtype=kernels.vecsf, device=device)
-    bone = wp.empty(n, dtype=kernels.vecsi, device=device)
-    wp.launch(
-        kernels.seed_bones,
-        dim=n,
-        inputs=[
-            w_coords,
-            wp.array(to_grid(seg_a), dtype=wp.vec3, device=device),
-            wp.array(to_grid(seg_b), dtype=wp.vec3, device=device),
-            wp.array(np.asarray(seg_bone, np.int32), dtype=wp.int32, device=device),
-            float(SEED_RADIUS),
-        ],
-        outputs=[dist, bone],
-        device=device,
-    )
+    seg_a_g, seg_b_g = to_grid(seg_a), to_grid(seg_b)
+    rows = _seed_candidates(index_map, seg_a_g, seg_b_g)
+    dist = wp.array(np.full((n, kernels.SLOTS), kernels.FAR, np.float32), dtype=kernels.vecsf, device=device)
+    bone = wp.array(np.full((n, kernels.SLOTS), -1, np.int32), dtype=kernels.vecsi, device=device)
+    if len(rows):
+        wp.launch(
+            kernels.seed_bones,
+            dim=len(rows),
+            inputs=[
+                w_coords,
+                wp.array(rows, dtype=wp.int32, device=device),
+                wp.array(seg_a_g, dtype=wp.vec3, device=device),
+                wp.array(seg_b_g, dtype=wp.vec3, device=device),
+                wp.array(np.asarray(seg_bone, np.int32), dtype=wp.int32, device=device),
+                float(SEED_RADIUS),
+            ],
+            outputs=[dist, bone],
+            device=device,
+        )
     changed = wp.zeros(1, dtype=wp.int32, device=device)
-    stamp = wp.zeros(n, dtype=wp.int32, device=device)
+    # 0 for the seeds, -1 for voxels with an empty list (nothing to pass on yet)
+    stamp = wp.array(np.where(bone.numpy()[:, 0] >= 0, 0, -1).astype(np.int32), dtype=wp.int32, device=device)
     if sweep not in ("auto", "gauss-seidel", "jacobi"):
         raise InputError(f"sweep must be 'auto', 'gauss-seidel' or 'jacobi', got {sweep!r}")
     if sweep == "gauss-seidel" and not device.is_cpu:
