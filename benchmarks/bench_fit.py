@@ -12,8 +12,22 @@ process cold and warm.
 3. Peak resident memory (``getrusage``'s maxrss) of this process and of the
    largest command-line run.
 
+``--peer PATH`` instead compares this checkout's fit with another checkout's
+(a ``git worktree`` of an older commit, say) in the same run: two worker
+processes, one importing each checkout's ``autorig_warp`` (PYTHONPATH), each
+warmed up by one fit; then ``--repeats`` rounds, in each of which every body
+is fitted once by each worker in turn (which one goes first alternates, so
+neither gets the quieter moment of a round). Both call
+``fit_rig(path, resolution=R)`` with their defaults and ``skin=False`` where
+the checkout's fit_rig has that option (an older one does not bind). Printed:
+per body the median wall time of the call (the mesh read from disk
+included) of both and their ratio, the median of the ratios, and the median
+of each stage (FitResult.timings) of both.
+
     python benchmarks/bench_fit.py
     python benchmarks/bench_fit.py --folder ../shared/data/bodies_dev
+    git worktree add /tmp/base 7aa837f
+    python benchmarks/bench_fit.py --peer /tmp/base --folder ../shared/data/bodies_dev
 """
 
 from __future__ import annotations
@@ -43,13 +57,117 @@ def peak_rss_mib(who=None) -> float:
     return usage.ru_maxrss / 1024  # kilobytes on Linux
 
 
+def worker() -> int:
+    """One checkout's fits, on request: a JSON line per fit on stdin
+    ({"path", "resolution"}) and one back on stdout ({"wall", "timings",
+    "module"} or {"error"}). Everything the libraries print goes to stderr."""
+    import inspect
+    import json
+
+    out = os.fdopen(os.dup(1), "w", buffering=1)
+    os.dup2(2, 1)
+    import warp as wp
+
+    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING
+    import autorig_warp as ar
+
+    options = {"skin": False} if "skin" in inspect.signature(ar.fit_rig).parameters else {}
+    for line in sys.stdin:
+        req = json.loads(line)
+        try:
+            t = time.perf_counter()
+            res = ar.fit_rig(req["path"], resolution=req["resolution"], **options)
+            wall = time.perf_counter() - t
+            reply = {"wall": wall, "timings": res.timings, "module": ar.__file__}
+        except Exception as exc:  # reported by the driver, per body
+            reply = {"error": f"{type(exc).__name__}: {exc}"}
+        out.write(json.dumps(reply) + "\n")
+    return 0
+
+
+class _Peer:
+    """A worker process (:func:`worker`) importing the package of ``root``."""
+
+    def __init__(self, root: Path):
+        env = dict(os.environ, PYTHONPATH=str(root.resolve()))
+        self.root = root
+        self.proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--worker"], env=env,
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     text=True, cwd=tempfile.gettempdir())
+
+    def fit(self, path: Path, resolution: int) -> dict:
+        import json
+
+        self.proc.stdin.write(json.dumps({"path": str(path), "resolution": resolution}) + "\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"the worker of {self.root} ended")
+        return json.loads(line)
+
+    def close(self):
+        self.proc.stdin.close()
+        self.proc.wait()
+
+
+def compare_peer(paths: list, peer: Path, resolution: int, repeats: int) -> int:
+    """This checkout's fit against ``peer``'s, interleaved (module notes)."""
+    here = Path(__file__).resolve().parents[1]
+    workers = {"this": _Peer(here), "peer": _Peer(peer)}
+    try:
+        for name, w in workers.items():
+            first = w.fit(paths[0], resolution)  # warm-up: kernels loaded, imports done
+            if "error" in first:
+                raise RuntimeError(f"{name} ({w.root}): {first['error']}")
+            print(f"{name}: {Path(first['module']).parent.parent}")
+        runs = {p.stem: {"this": [], "peer": []} for p in paths}
+        for k in range(repeats):
+            for i, path in enumerate(paths):
+                turn = ("this", "peer") if (k + i) % 2 == 0 else ("peer", "this")
+                for name in turn:
+                    reply = workers[name].fit(path, resolution)
+                    if "error" in reply:
+                        print(f"  {path.stem}: {name} failed: {reply['error']}")
+                        continue
+                    runs[path.stem][name].append(reply)
+    finally:
+        for w in workers.values():
+            w.close()
+    print(f"fit_rig(path, resolution={resolution}, skin=False where it binds) at R={resolution}, median of "
+          f"{repeats} interleaved warm runs per body; wall time of the call, s")
+    print(f"{'body':28s} {'this':>8s} {'peer':>8s} {'ratio':>6s}")
+    ratios, stage_runs = [], {"this": [], "peer": []}
+    for name, r in runs.items():
+        if not r["this"] or not r["peer"]:
+            continue
+        a = float(np.median([x["wall"] for x in r["this"]]))
+        b = float(np.median([x["wall"] for x in r["peer"]]))
+        ratios.append(a / b)
+        for who in stage_runs:
+            stage_runs[who] += [x["timings"] for x in r[who]]
+        print(f"{name:28s} {a:8.4f} {b:8.4f} {a / b:6.2f}")
+    print(f"median ratio this/peer {np.median(ratios):.3f} over {len(ratios)} bodies "
+          f"(min {min(ratios):.3f}, max {max(ratios):.3f})")
+    stages = list(dict.fromkeys(s for who in stage_runs.values() for t in who for s in t))
+    print("median per stage over all runs, ms:   " + "  ".join(f"{s:>10s}" for s in stages) + "       sum")
+    for who, ts in stage_runs.items():
+        med = [float(np.median([t.get(s, 0.0) for t in ts])) * 1e3 for s in stages]
+        print(f"  {who:35s}" + "  ".join(f"{m:10.2f}" for m in med) + f"  {sum(med):8.2f}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--folder", type=Path, help="folder of .ply bodies (default: the bundled bodies)")
     ap.add_argument("--resolution", type=int, default=150)
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--process-repeats", type=int, default=3)
+    ap.add_argument("--peer", type=Path, help="another checkout (its repository root) to compare with")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.worker:
+        return worker()
 
     import warp as wp
 
@@ -59,6 +177,8 @@ def main(argv=None) -> int:
 
     paths = (sorted(p for p in args.folder.glob("*.ply") if not p.name.startswith("template"))
              if args.folder else [data_path(b + ".ply") for b in BODIES])
+    if args.peer:
+        return compare_peer([Path(p).resolve() for p in paths], args.peer, args.resolution, args.repeats)
     print(f"fit_rig at R={args.resolution}: median of {args.repeats} warm runs per body after one warm-up; "
           f"{os.cpu_count()} cores, Warp {wp.config.version}, device cpu")
     ar.fit_rig(paths[0], resolution=args.resolution)  # warm-up
