@@ -120,19 +120,26 @@ def thin(
     return SkeletonVoxels(mask=out, origin=grid.origin, pitch=grid.pitch, iterations=iterations)
 
 
-def _order_keys(flat: np.ndarray, coords: np.ndarray, order: str, volume: np.ndarray) -> list:
-    """For each direction, the object voxels' flat indices in re-test order."""
+def _order_keys(flat: np.ndarray, order: str, volume: np.ndarray) -> list:
+    """For each direction, the object voxels' flat indices in re-test order.
+
+    ``flat`` is ascending (C order), so a stable sort by the order's key
+    alone breaks ties by flat index (= ``np.lexsort((flat, key))``); the
+    coordinate keys are small integers, which numpy sorts by radix."""
     if order == "distance":
         from scipy.ndimage import distance_transform_edt
 
-        dist = distance_transform_edt(volume)[tuple(coords.T)]
-        perm = flat[np.lexsort((flat, dist))]
+        dist = distance_transform_edt(volume).ravel()[flat]
+        perm = flat[np.argsort(dist, kind="stable")]
         return [perm] * len(DIRECTIONS)
+    _, py, pz = volume.shape
+    coords = (flat // (py * pz), flat // pz % py, flat % pz)
+    dtype = np.int16 if max(volume.shape) < 2**15 else np.int32
     perms = []
     for _, axis, sign in DIRECTIONS:
-        value = sign * coords[:, axis]
-        # lexsort's last key is the primary one: highest value first, then flat index
-        perms.append(flat[np.lexsort((flat, -value))])
+        # highest value along the direction first: ascending -sign * coordinate
+        key = coords[axis].astype(dtype) if sign < 0 else -coords[axis].astype(dtype)
+        perms.append(flat[np.argsort(key, kind="stable")])
     return perms
 
 
@@ -167,40 +174,68 @@ def thin_mask(
     if max_iterations is not None and (isinstance(max_iterations, bool) or int(max_iterations) != max_iterations or max_iterations < 0):
         raise InputError(f"max_iterations must be a non-negative integer or None, got {max_iterations!r}")
     # one voxel of background around the volume: kernels then need no bounds checks
-    volume = np.pad(mask.astype(bool), 1).astype(np.uint8)
+    volume = np.zeros(tuple(n + 2 for n in mask.shape), np.uint8)
+    volume[1:-1, 1:-1, 1:-1] = mask.astype(bool, copy=False)
     if volume.size >= 2**31:
         raise InputError(f"volume of {volume.size} voxels is too large for 32-bit voxel indices")
     px, py, pz = volume.shape
     sx, sy = py * pz, pz
-    coords = np.argwhere(volume)
-    flat = np.ravel_multi_index(coords.T, volume.shape).astype(np.int32) if len(coords) else np.zeros(0, np.int32)
+    flat = np.flatnonzero(volume.view(bool)).astype(np.int32)  # C order, ascending (a bool view: 8x faster)
     if len(flat) == 0:
         return np.zeros(mask.shape, bool), 0
-    perms = _order_keys(flat, coords, order, volume)
+    perms = _order_keys(flat, order, volume)
     offsets = [(sx, sy, 1)[axis] * sign for _, axis, sign in DIRECTIONS]
 
     with wp.ScopedDevice(device):
-        vol = wp.array(volume.ravel(), dtype=wp.uint8)
-        deleted = wp.zeros(1, dtype=wp.int32)
-        flag = wp.empty(len(flat), dtype=wp.uint8)
-        orders = [wp.array(p, dtype=wp.int32) for p in perms]
-        iterations = 0
-        last = 0
-        while max_iterations is None or iterations < max_iterations:
-            for d in range(len(DIRECTIONS)):
-                n = orders[d].shape[0]
-                wp.launch(K.find_candidates, dim=n, inputs=[vol, orders[d], offsets[d], sx, sy], outputs=[flag])
-                wp.launch(K.delete_sequential, dim=1, inputs=[orders[d], flag, n, sx, sy], outputs=[vol, deleted])
-            iterations += 1
-            total = int(deleted.numpy()[0])
-            if total == last:
-                break
-            last = total
-            # drop deleted voxels from the orders: later launches test only what is left
-            alive = vol.numpy()
-            orders = [wp.array(p[alive[p] != 0], dtype=wp.int32) for p in (o.numpy() for o in orders)]
-        result = vol.numpy().reshape(volume.shape)[1:-1, 1:-1, 1:-1].astype(bool)
-    return result, iterations
+        if wp.get_device(device).is_cpu:
+            result, iterations = _thin_serial(volume, perms, offsets, sx, sy, max_iterations)
+        else:
+            result, iterations = _thin_launches(volume, perms, offsets, sx, sy, max_iterations)
+    return result[1:-1, 1:-1, 1:-1].astype(bool), iterations
+
+
+def _thin_serial(volume, perms, offsets, sx, sy, max_iterations) -> tuple:
+    """The thinning loop in one launch of one thread (:func:`~autorig_warp.kernels.thin.thin_serial`),
+    for the CPU: a CPU launch runs its threads one after the other, so the
+    parallel step gains nothing there, and one launch saves two launches per
+    sub-iteration and a copy of the orders per iteration (on a hand's small
+    grid they were most of the time). Returns (volume, iterations)."""
+    n = len(perms[0])
+    vol = wp.array(volume.ravel(), dtype=wp.uint8)
+    orders = wp.array(np.concatenate(perms), dtype=wp.int32)
+    counts = wp.array(np.full(len(perms), n, np.int32), dtype=wp.int32)
+    flag = wp.empty(n, dtype=wp.uint8)
+    stats = wp.zeros(2, dtype=wp.int32)
+    limit = -1 if max_iterations is None else int(max_iterations)
+    wp.launch(K.thin_serial, dim=1, inputs=[len(perms), n, wp.array(np.array(offsets, np.int32), dtype=wp.int32),
+                                            sx, sy, limit],
+              outputs=[vol, orders, counts, flag, stats])
+    return vol.numpy().reshape(volume.shape), int(stats.numpy()[0])
+
+
+def _thin_launches(volume, perms, offsets, sx, sy, max_iterations) -> tuple:
+    """The thinning loop as two launches per sub-iteration, the candidates
+    found in parallel (a GPU). Returns (volume, iterations)."""
+    vol = wp.array(volume.ravel(), dtype=wp.uint8)
+    deleted = wp.zeros(1, dtype=wp.int32)
+    flag = wp.empty(len(perms[0]), dtype=wp.uint8)
+    orders = [wp.array(p, dtype=wp.int32) for p in perms]
+    iterations = 0
+    last = 0
+    while max_iterations is None or iterations < max_iterations:
+        for d in range(len(DIRECTIONS)):
+            n = orders[d].shape[0]
+            wp.launch(K.find_candidates, dim=n, inputs=[vol, orders[d], offsets[d], sx, sy], outputs=[flag])
+            wp.launch(K.delete_sequential, dim=1, inputs=[orders[d], flag, n, sx, sy], outputs=[vol, deleted])
+        iterations += 1
+        total = int(deleted.numpy()[0])
+        if total == last:
+            break
+        last = total
+        # drop deleted voxels from the orders: later launches test only what is left
+        alive = vol.numpy()
+        orders = [wp.array(p[alive[p] != 0], dtype=wp.int32) for p in (o.numpy() for o in orders)]
+    return vol.numpy().reshape(volume.shape), iterations
 
 
 def point_tests(neighbourhoods, *, device: str = "cpu") -> tuple:

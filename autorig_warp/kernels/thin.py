@@ -179,3 +179,71 @@ def simple_and_end(
     nb = nbs[i]
     out_simple[i] = wp.where(is_simple(nb), wp.uint8(1), wp.uint8(0))
     out_end[i] = wp.where(is_end(nb), wp.uint8(1), wp.uint8(0))
+
+
+@wp.kernel
+def thin_serial(
+    directions: int,
+    n: int,
+    offsets: wp.array(dtype=wp.int32),
+    sx: int,
+    sy: int,
+    max_iterations: int,
+    vol: wp.array(dtype=wp.uint8),
+    out_orders: wp.array(dtype=wp.int32),
+    out_counts: wp.array(dtype=wp.int32),
+    out_flag: wp.array(dtype=wp.uint8),
+    out_stats: wp.array(dtype=wp.int32),
+):
+    """The whole thinning in one thread: every iteration's sub-iterations,
+    each the two steps of :func:`find_candidates` (all flags first, against
+    the volume as the sub-iteration found it) and :func:`delete_sequential`,
+    then the deleted voxels dropped from each direction's order, in the
+    order it had, until an iteration deletes nothing or ``max_iterations``
+    (< 0: no limit) have run. The same deletions, in the same order, as
+    those launches; on the CPU, where a launch runs its threads one after
+    the other anyway, without a launch and a copy of the orders per step.
+
+    ``out_orders`` holds each direction's order, ``n`` entries each,
+    direction ``d`` from ``d * n``; ``out_counts[d]`` (``n`` on entry) how
+    many of them are still object voxels. ``out_stats`` receives the
+    iterations run and the voxels deleted."""
+    iterations = int(0)
+    total = int(0)
+    last = int(0)
+    while max_iterations < 0 or iterations < max_iterations:
+        for d in range(directions):
+            base = d * n
+            count = int(out_counts[d])
+            off = int(offsets[d])
+            for i in range(count):
+                l = int(out_orders[base + i])
+                flag = wp.uint8(0)
+                if vol[l] != wp.uint8(0) and vol[l + off] == wp.uint8(0):
+                    nb = gather(vol, l, sx, sy)
+                    if not is_end(nb) and is_simple(nb):
+                        flag = wp.uint8(1)
+                out_flag[i] = flag
+            for i in range(count):
+                if out_flag[i] != wp.uint8(0):
+                    l = int(out_orders[base + i])
+                    nb = gather(vol, l, sx, sy)
+                    if not is_end(nb) and is_simple(nb):
+                        vol[l] = wp.uint8(0)
+                        total += 1
+        iterations += 1
+        if total == last:
+            break
+        last = total
+        # drop the deleted voxels: later sub-iterations test only what is left
+        for d in range(directions):
+            base = d * n
+            kept = int(0)
+            for i in range(int(out_counts[d])):
+                l = int(out_orders[base + i])
+                if vol[l] != wp.uint8(0):
+                    out_orders[base + kept] = l
+                    kept += 1
+            out_counts[d] = kept
+    out_stats[0] = iterations
+    out_stats[1] = total
