@@ -146,17 +146,27 @@ def voxelize_bytes(shape, n_faces: int) -> int:
 
 def _volume_and_area(mesh) -> tuple:
     """Enclosed volume (|signed volume|, divergence theorem) and surface area
-    of the triangles, in the mesh's units. Corners are taken relative to the
-    vertices' mean so that a mesh far from the origin loses no precision."""
+    of the triangles, in the mesh's units. Corners are taken relative to a
+    point of the mesh (the mean of some triangles' first corners) so that a
+    mesh far from the origin loses no precision.
+
+    With ``u = b - a`` and ``w = c - a`` per triangle, the area is
+    ``|u x w| / 2`` and the signed volume of its tetrahedron with the centre
+    ``a . (b x c) / 6 = a . (u x w) / 6``, so one cross product serves both.
+    Computed per coordinate on (3, n) rows: it runs before every fit, and
+    numpy's generic ``cross`` and a per-corner (n, 3) gather took ~4 ms of a
+    body's ~0.4 s."""
     v = np.asarray(mesh.vertices, dtype=np.float64)
     faces = np.asarray(mesh.faces)
     if len(faces) == 0:
         return 0.0, 0.0
-    centre = v[np.unique(faces[:: max(1, len(faces) // 4096)])].mean(axis=0)
-    a, b, c = (v[faces[:, k]] - centre for k in range(3))
-    cross = np.cross(b - a, c - a)
-    area = float(np.linalg.norm(cross, axis=1).sum()) / 2
-    volume = abs(float(np.einsum("ij,ij->", a, np.cross(b, c)))) / 6
+    centre = v[faces[:: max(1, len(faces) // 4096), 0]].mean(axis=0)
+    x, y, z = np.take((v - centre).T, faces.T, axis=1)  # each (3 corners, n faces)
+    ux, uy, uz = x[1] - x[0], y[1] - y[0], z[1] - z[0]
+    wx, wy, wz = x[2] - x[0], y[2] - y[0], z[2] - z[0]
+    cx, cy, cz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+    area = float(np.sqrt(cx * cx + cy * cy + cz * cz).sum()) / 2
+    volume = abs(float(x[0] @ cx + y[0] @ cy + z[0] @ cz)) / 6
     return volume, area
 
 

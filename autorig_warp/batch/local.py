@@ -68,13 +68,30 @@ def _worker_main(conn, settings: dict, parent: int) -> None:
         except (EOFError, OSError):
             return
         if task is None:
-            return
+            _exit_now(conn)
         name, path, folder = task
         row = fit_one(path, folder, settings)
         try:
             conn.send(("done", name, row))
         except (BrokenPipeError, OSError):
             return
+
+
+def _exit_now(conn) -> None:
+    """End an idle worker at once. Between meshes it holds nothing unwritten
+    (each folder is complete and its row sent before the next task is read),
+    so the interpreter's orderly shutdown, which with Warp, SciPy and their
+    allocations loaded takes about 0.3 s, would only delay the driver that
+    waits for it at the end of every batch."""
+    import sys
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (AttributeError, OSError, ValueError):
+            pass
+    conn.close()
+    os._exit(0)
 
 
 class _Worker:
