@@ -31,7 +31,12 @@ Which choices are the paper's and which are ours:
   it; a vertex past a bone's child joint (or before its parent joint), along
   the bone's axis, has that excess added ``joint_penalty`` times to its
   distance (a plain distance ties at every joint: a chin is as far from the
-  neck's end as from the head's start); the paper's weight is raised to
+  neck's end as from the head's start); each distance is then multiplied by
+  ``1 + facing * (1 - c) / 2``, ``c`` the cosine between the vertex's inward
+  normal and the direction to the bone's nearest point (the normal term of
+  bone glow, Wareham and Lasenby, AMDO 2008: a bone behind the surface owns
+  it more than one beside it, as the torso under an A-pose arm belongs to
+  the spine, not to the arm's shoulder end); the paper's weight is raised to
   ``power`` (2: sharper blends, as artists paint them); weights below
   ``prune`` of a vertex's largest are dropped before smoothing; the smoothing
   is a Laplacian over the mesh's edges, as many steps as spread weight over
@@ -62,12 +67,12 @@ DEFAULT_RESOLUTION = 150
 #: Options of the geodesic method: falloff ``alpha`` (the paper's), and ours:
 #: ``power`` on the paper's weight, relative cut ``prune``, Laplacian smoothing
 #: over ``smooth_length`` of the height in steps of ``smooth_step``,
-#: ``joint_penalty`` (see the module docstring), and ``branches``: a joint's
+#: ``joint_penalty`` and ``facing`` (see the module docstring), and ``branches``: a joint's
 #: bone runs to all its children ("all") or to the one that continues it
 #: ("main", Blender's one tail per bone; measured better on CesiumMan and
 #: KayKitMannequin, worse on RiggedFigure and MaleBaseMesh).
 GEODESIC_DEFAULTS = {"alpha": 0.5, "power": 2.0, "prune": 0.02, "smooth_length": 0.02, "smooth_step": 0.5,
-                     "joint_penalty": 3.0, "branches": "all"}
+                     "joint_penalty": 3.0, "facing": 1.0, "branches": "all"}
 
 #: Maximum influences allowed per vertex.
 MAX_INFLUENCES = 8

@@ -158,6 +158,69 @@ def test_joint_excess_kernel_matches_numpy():
     assert excess.max() > 1, "the bar's ends lie past the joint: some excess expected"
 
 
+def _facing_reference(points, normals, bones, seg_a, seg_b, seg_bone):
+    """Per (vertex, bone) entry: 1 + (1 - c) / 2 with c the cosine between the
+    inward normal and the direction to the bone's nearest segment point."""
+    ab = seg_b - seg_a
+    out = np.ones(bones.shape)
+    for v, p in enumerate(points):
+        for k, j in enumerate(bones[v]):
+            if j < 0:
+                continue
+            best, cos = np.inf, 1.0
+            for s in np.flatnonzero(seg_bone == j):
+                t = np.clip((p - seg_a[s]) @ ab[s] / max(ab[s] @ ab[s], 1e-300), 0, 1) if ab[s] @ ab[s] > 0 else 0.0
+                to = seg_a[s] + t * ab[s] - p
+                d = np.linalg.norm(to)
+                if d < best:
+                    best = d
+                    cos = -(to @ normals[v]) / (d * np.linalg.norm(normals[v])) if d > 0 and np.linalg.norm(normals[v]) > 0 else 1.0
+            out[v, k] = 1 + (1 - cos) / 2
+    return out
+
+
+def test_facing_kernel_matches_numpy():
+    """The facing factor of the vertex kernel (bone glow's normal term) against
+    a numpy reference, with random normals (some zero: no preference)."""
+    from autorig_warp.skin.bones import bone_segments, segment_flags
+    from autorig_warp.skin.geodesic import vertex_distances
+
+    mesh, rig = _bar()
+    grid = voxelize(mesh, 40)
+    weighted = np.ones(len(rig), bool)
+    a, b, o = bone_segments(rig, weighted, grid)
+    sol = solid_distances(grid, a, b, o)
+    plain, bone0, _ = vertex_distances(mesh.vertices, grid, sol)
+    normals = np.random.default_rng(0).normal(size=mesh.vertices.shape)
+    normals[::7] = 0.0
+    segs = (a, b, o, *segment_flags(rig, weighted, b, o))
+    faced, bone1, _ = vertex_distances(mesh.vertices, grid, sol, segments=segs, normals=normals, facing=1.0)
+    want = plain * _facing_reference(mesh.vertices, normals, bone0, a, b, o)
+    for v in range(len(mesh.vertices)):
+        got = dict(zip(bone1[v], faced[v]))
+        for k in range(SLOTS):
+            if bone0[v, k] >= 0:
+                assert abs(got[bone0[v, k]] - want[v, k]) < 1e-4 * grid.pitch * 10, f"vertex {v}, bone {bone0[v, k]}"
+    assert np.all(np.diff(np.where(np.isfinite(faced), faced, 1e30), axis=1) >= 0), "lists must stay sorted"
+    assert np.any(want > plain * 1.2), "random normals: some bone off the inward normal expected"
+    same, _, _ = vertex_distances(mesh.vertices, grid, sol, segments=segs, normals=normals, facing=0.0)
+    assert np.array_equal(same, plain), "facing 0 must change nothing"
+    with pytest.raises(InputError, match="normals"):
+        vertex_distances(mesh.vertices, grid, sol, segments=segs, facing=1.0)
+
+
+def test_vertex_normals_point_outward():
+    from autorig_warp.skin.method import vertex_normals
+
+    mesh, _ = _bar()
+    n = vertex_normals(mesh)
+    centre = mesh.vertices.mean(axis=0)
+    assert np.allclose(np.linalg.norm(n, axis=1), 1.0)
+    assert np.all(np.einsum("vi,vi->v", n, mesh.vertices - centre) > 0), "a box's vertex normals point away from it"
+    lone = Mesh(np.vstack([mesh.vertices, [[5.0, 5.0, 5.0]]]), mesh.faces)
+    assert np.all(vertex_normals(lone)[-1] == 0), "a vertex of no face has no normal"
+
+
 # --------------------------------------------------------------------------
 # bind on tiny shapes
 
@@ -284,6 +347,10 @@ def test_bad_input():
         bind(mesh, rig, falloff=2)
     with pytest.raises(InputError, match="branches must be"):
         bind(mesh, rig, branches="some")
+    with pytest.raises(InputError, match="facing must be"):
+        bind(mesh, rig, facing=-1.0)
+    with pytest.raises(InputError, match="facing must be"):
+        bind(mesh, rig, facing=float("nan"))
     with pytest.raises(InputError, match="joints must name"):
         bind(mesh, rig, joints=["nope"])
     with pytest.raises(InputError, match="no faces"):

@@ -103,6 +103,39 @@ def joint_excess(
     return best
 
 
+@wp.func
+def bone_facing(
+    p: wp.vec3,
+    n: wp.vec3,
+    b: int,
+    seg_a: wp.array(dtype=wp.vec3),
+    seg_b: wp.array(dtype=wp.vec3),
+    bone_first: wp.array(dtype=wp.int32),
+) -> float:
+    """Cosine between the inward normal ``-n`` at ``p`` and the direction from
+    ``p`` to the nearest point of bone ``b`` (its nearest segment); 1 where
+    ``n`` is zero or ``p`` lies on the bone. Bone glow's term (Wareham and
+    Lasenby 2008): a bone straight behind the surface lights it fully, one
+    off to its side (an arm beside the torso) less."""
+    best = float(1.0e30)
+    cosine = float(1.0)
+    for s in range(bone_first[b], bone_first[b + 1]):
+        a = seg_a[s]
+        ab = seg_b[s] - a
+        den = wp.dot(ab, ab)
+        t = float(0.0)
+        if den > 0.0:
+            t = wp.clamp(wp.dot(p - a, ab) / den, 0.0, 1.0)
+        to_bone = a + t * ab - p
+        d = wp.length(to_bone)
+        if d < best:
+            best = d
+            cosine = 1.0
+            if d > 0.0 and wp.length(n) > 0.0:
+                cosine = -wp.dot(to_bone, n) / (d * wp.length(n))
+    return cosine
+
+
 @wp.kernel
 def seed_bones(
     coords: wp.array(dtype=wp.vec3i),
@@ -233,6 +266,8 @@ def vertex_lists(
     seg_flags: wp.array(dtype=wp.vec2i),
     bone_first: wp.array(dtype=wp.int32),
     penalty: float,
+    normals: wp.array(dtype=wp.vec3),
+    facing: float,
     out_dist: wp.array(dtype=vecsf),
     out_bone: wp.array(dtype=vecsi),
     out_found: wp.array(dtype=wp.int32),
@@ -246,7 +281,12 @@ def vertex_lists(
     and the list is sorted again. Segments are sorted by bone: bone ``b``'s
     are ``bone_first[b]`` to ``bone_first[b + 1]``; ``seg_flags`` says, for
     each, whether its end is a child joint of the bone (x) and whether the
-    bone has a parent that takes weight (y)."""
+    bone has a parent that takes weight (y).
+
+    Last, with ``facing`` > 0, each entry is multiplied by
+    ``1 + facing * (1 - c) / 2``, ``c`` the :func:`bone_facing` cosine at the
+    vertex's (outward) normal ``normals[v]``: 1 for a bone straight behind
+    the surface, up to ``1 + facing`` for one in front of it."""
     v = wp.tid()
     p = points[v]
     ld = vecsf()
@@ -281,11 +321,15 @@ def vertex_lists(
                     if nb[s] < 0:
                         break
                     ld, lb, changed = list_insert(ld, lb, nb[s], nd[s] + off)
-    if penalty > 0.0:
+    if penalty > 0.0 or facing > 0.0:
+        n = normals[v]
         for s in range(wp.static(SLOTS)):
             if lb[s] >= 0:
-                ld[s] = ld[s] + penalty * joint_excess(p, lb[s], seg_a, seg_b, seg_flags, bone_first)
-        # insertion sort: the penalty may reorder the entries
+                if penalty > 0.0:
+                    ld[s] = ld[s] + penalty * joint_excess(p, lb[s], seg_a, seg_b, seg_flags, bone_first)
+                if facing > 0.0:
+                    ld[s] = ld[s] * (1.0 + 0.5 * facing * (1.0 - bone_facing(p, n, lb[s], seg_a, seg_b, bone_first)))
+        # insertion sort: the penalty and the facing factor may reorder the entries
         for s in range(1, wp.static(SLOTS)):
             d = ld[s]
             b = lb[s]

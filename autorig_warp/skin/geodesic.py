@@ -173,7 +173,7 @@ def solid_distances(grid: VoxelGrid, seg_a, seg_b, seg_bone, *, device="cpu", sw
 
 
 def vertex_distances(points, grid: VoxelGrid, solid: SolidDistances, *, segments=None, penalty: float = 0.0,
-                     device="cpu") -> tuple:
+                     normals=None, facing: float = 0.0, device="cpu") -> tuple:
     """Each point's nearest bones, read from the voxels around it.
 
     A bone's distance at a point is the smallest, over the (up to eight)
@@ -191,10 +191,17 @@ def vertex_distances(points, grid: VoxelGrid, solid: SolidDistances, *, segments
     segments : (seg_a, seg_b, seg_bone, child_end, parent_start), optional
         The bones' segments in mesh units and, per segment, whether its end
         is a weighted child joint and whether its bone has a weighted parent;
-        needed when ``penalty`` > 0.
+        needed when ``penalty`` or ``facing`` > 0.
     penalty : float, default 0
         Times the joint excess added to each distance (see
         ``kernels.skin.joint_excess``; ours).
+    normals : (v, 3) float, optional
+        Outward normals at the points (any length; zero: no preference);
+        needed when ``facing`` > 0.
+    facing : float, default 0
+        Each distance (with its penalty) times ``1 + facing * (1 - c) / 2``,
+        ``c`` the cosine between the inward normal and the direction to the
+        bone's nearest point (``kernels.skin.bone_facing``; after bone glow).
 
     Returns
     -------
@@ -213,7 +220,9 @@ def vertex_distances(points, grid: VoxelGrid, solid: SolidDistances, *, segments
     v = len(points)
     to_grid = lambda p: ((np.asarray(p, np.float64) - grid.origin) / grid.pitch).astype(np.float32)  # noqa: E731
     grid_points = to_grid(points)
-    if penalty > 0:
+    if facing > 0 and (normals is None or np.shape(normals) != (v, 3)):
+        raise InputError(f"facing > 0 needs (v, 3) normals for the {v} points, got {None if normals is None else np.shape(normals)}")
+    if penalty > 0 or facing > 0:
         seg_a, seg_b, seg_bone, child_end, parent_start = segments
         order = np.argsort(seg_bone, kind="stable")
         bone_first = np.searchsorted(seg_bone[order], np.arange(int(seg_bone.max()) + 2)).astype(np.int32)
@@ -240,6 +249,9 @@ def vertex_distances(points, grid: VoxelGrid, solid: SolidDistances, *, segments
                 wp.array(flags, dtype=wp.vec2i, device=device),
                 wp.array(bone_first, dtype=wp.int32, device=device),
                 float(penalty),
+                wp.array(np.zeros((v, 3), np.float32) if normals is None or facing <= 0 else np.asarray(normals, np.float32),
+                         dtype=wp.vec3, device=device),
+                float(facing),
             ],
             outputs=[out_d, out_b, found],
             device=device,

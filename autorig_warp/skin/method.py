@@ -15,7 +15,8 @@ from ..types import Mesh, VoxelGrid
 from .bones import bone_segments, segment_distances, segment_flags
 from .geodesic import solid_distances, vertex_distances
 
-__all__ = ["falloff", "smooth_weights", "smoothing_iterations", "fill_missing", "vertex_adjacency", "OUTSIDE_REACH"]
+__all__ = ["falloff", "smooth_weights", "smoothing_iterations", "fill_missing", "vertex_adjacency", "vertex_normals",
+           "OUTSIDE_REACH"]
 
 #: Smoothing steps times vertices at most (see ``smoothing_iterations``):
 #: 20 steps up to 100k vertices, fewer beyond.
@@ -49,6 +50,19 @@ def falloff(dist: np.ndarray, height: float, alpha: float) -> np.ndarray:
     with np.errstate(over="ignore", invalid="ignore"):
         w = 1.0 / ((1.0 - alpha) * d + alpha * d * d) ** 2
     return np.where(np.isfinite(dist), w, 0.0)
+
+
+def vertex_normals(mesh: Mesh) -> np.ndarray:
+    """(v, 3) float64 area-weighted vertex normals, unit length (zero for a
+    vertex of no face or of zero-area faces only); outward where the faces
+    wind counter-clockwise seen from outside."""
+    tri = mesh.vertices[mesh.faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # twice the area, along the face normal
+    out = np.zeros((len(mesh.vertices), 3))
+    for k in range(3):
+        out += np.stack([np.bincount(mesh.faces[:, k], cross[:, i], len(out)) for i in range(3)], axis=1)
+    norm = np.linalg.norm(out, axis=1, keepdims=True)
+    return np.divide(out, norm, out=np.zeros_like(out), where=norm > 0)
 
 
 def vertex_adjacency(mesh: Mesh):
@@ -198,6 +212,8 @@ def bind_geodesic(mesh, rig, weighted, *, max_influences, grid=None, resolution=
     opts = {**GEODESIC_DEFAULTS, **options}
     if not 0.0 <= float(opts["alpha"]) <= 1.0:
         raise InputError(f"alpha must be in [0, 1], got {opts['alpha']!r}")
+    if not float(opts["facing"]) >= 0.0:
+        raise InputError(f"facing must be >= 0, got {opts['facing']!r}")
     if grid is None:
         grid = voxelize(mesh, resolution, device=device)
     height = max(float(mesh.height), grid.pitch)
@@ -214,8 +230,10 @@ def bind_geodesic(mesh, rig, weighted, *, max_influences, grid=None, resolution=
     solid = solid_distances(grid, seg_a, seg_b, seg_bone, device=device)
     n_real = len(joint_seg)  # the segments of the bones, without the seeds of bones outside the solid
     flags = segment_flags(rig, weighted, seg_b[:n_real], joint_seg)
+    facing = float(opts["facing"])
     dist, bone, found = vertex_distances(mesh.vertices, grid, solid, device=device, penalty=float(opts["joint_penalty"]),
-                                         segments=(seg_a[:n_real], seg_b[:n_real], joint_seg, *flags))
+                                         segments=(seg_a[:n_real], seg_b[:n_real], joint_seg, *flags),
+                                         normals=vertex_normals(mesh) if facing > 0 else None, facing=facing)
 
     w = falloff(dist, height, float(opts["alpha"])) ** float(opts["power"])
     # a weight far below the vertex's largest only blurs (ours)
