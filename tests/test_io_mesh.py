@@ -579,3 +579,71 @@ def test_compressed_gltf_refused(tmp_path):
     path.write_text(json.dumps({"asset": {"version": "2.0"}, "extensionsRequired": ["KHR_draco_mesh_compression"]}))
     with pytest.raises(InputError, match="compressed with KHR_draco_mesh_compression"):
         load_mesh(path)
+
+
+# ---------------------------------------------------------------------------
+# the plain binary PLY read from its bytes: the same mesh as trimesh's reader
+
+
+def _ply(path, verts, faces, *, real="float", order="<", count="uchar", index="int", vertex_extra=(),
+         extra_element=False, counts=None, tail=b""):
+    """Write a binary PLY by hand: x, y, z (+ extra float properties) and a counted index list."""
+    fmt = {"<": "binary_little_endian", ">": "binary_big_endian"}[order]
+    head = ["ply", f"format {fmt} 1.0", "comment made by a test", f"element vertex {len(verts)}"]
+    head += [f"property {real} {a}" for a in ("x", "y", "z", *vertex_extra)]
+    head += [f"element face {len(faces)}", f"property list {count} {index} vertex_indices"]
+    if extra_element:
+        head += ["element edge 0", "property int vertex1"]
+    head.append("end_header")
+    rt = order + {"float": "f4", "double": "f8"}[real]
+    v = np.column_stack([verts] + [np.zeros(len(verts))] * len(vertex_extra)).astype(rt)
+    ct, it = {"uchar": "u1", "ushort": order + "u2"}[count], order + {"int": "i4", "uint": "u4"}[index]
+    rows = b"".join(np.array([k], ct).tobytes() + np.asarray(f, it).tobytes()
+                    for k, f in zip(counts or [len(f) for f in faces], faces))
+    path.write_bytes(("\n".join(head) + "\n").encode() + v.tobytes() + rows + tail)
+    return path
+
+
+@pytest.mark.parametrize("kw", [{}, {"real": "double"}, {"order": ">"}, {"index": "uint"},
+                                # these go to trimesh: the same mesh either way
+                                {"vertex_extra": ("nx", "ny", "nz")}, {"count": "ushort"}, {"extra_element": True}])
+def test_plain_ply_reads_as_trimesh_does(tmp_path, kw, monkeypatch):
+    import importlib
+
+    mod = importlib.import_module("autorig_warp.io.mesh")
+    box = _box(at=(0.5, 1.0, -0.25))
+    path = _ply(tmp_path / "box.ply", box.vertices, box.faces, **kw)
+    fast = load_mesh(path)
+    plain = mod._read_plain_ply(path, "box.ply")
+    assert (plain is None) == bool({"vertex_extra", "count", "extra_element"} & set(kw))
+    monkeypatch.setattr(mod, "_read_plain_ply", lambda *a: None)
+    slow = load_mesh(path)
+    for name in ("vertices", "faces", "to_source", "normals", "uvs", "colors", "face_material"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        assert (a is None) == (b is None), name
+        if a is not None:
+            assert a.dtype == b.dtype and np.array_equal(a, b), name
+    assert fast.materials == slow.materials and fast.name == slow.name
+
+
+def test_plain_ply_quads_bad_indices_and_extra_bytes_go_to_trimesh(tmp_path):
+    import importlib
+
+    mod = importlib.import_module("autorig_warp.io.mesh")
+    verts = np.array([[0.0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]])
+    quad = _ply(tmp_path / "quad.ply", verts, [[0, 1, 2, 3]])
+    assert mod._read_plain_ply(quad, "quad.ply") is None
+    assert len(load_mesh(quad).faces) == 2  # trimesh splits the quad
+    bad = _ply(tmp_path / "bad.ply", verts, [[0, 1, 7]])
+    assert mod._read_plain_ply(bad, "bad.ply") is None
+    with pytest.raises(InputError):
+        load_mesh(bad)
+    longer = _ply(tmp_path / "longer.ply", verts, [[0, 1, 2]], tail=b"\x00" * 8)
+    assert mod._read_plain_ply(longer, "longer.ply") is None
+
+
+def test_plain_ply_nan_is_one_line(tmp_path):
+    verts = np.array([[0.0, 0, 0], [1, 0, 0], [0, np.nan, 0]])
+    path = _ply(tmp_path / "nan.ply", verts, [[0, 1, 2]])
+    with pytest.raises(InputError, match=r"nan.ply: 1 vertices have NaN or infinite coordinates \(first: vertex 2"):
+        load_mesh(path)

@@ -144,7 +144,9 @@ def _build(vertices, faces, rot: np.ndarray, *, up, label: str, name: str, attrs
             f"{label}: face indices must lie in [0, {len(verts)}), got [{tri.min()}, {tri.max()}]"
         )
     check_finite(verts, label)
-    canonical = verts @ rot.T
+    # +Y up already: no product (np.array copied the caller's array; a BLAS product
+    # of a 13k-vertex body can cost milliseconds on a busy machine)
+    canonical = verts if np.array_equal(rot, np.eye(3)) else verts @ rot.T
     mask = np.zeros(len(canonical), bool)
     mask[tri.ravel()] = True  # a mask, not np.unique: no sort of every index
     used = canonical[mask]
@@ -211,7 +213,8 @@ def load_mesh(path, *, up: str = "y", front: str | None = None) -> Mesh:
         parts, header, _, buffers = read_gltf(path)
         materials = read_materials(header, buffers)
     else:
-        parts, materials = _read_trimesh(path, suffix, label)
+        plain = _read_plain_ply(path, label) if suffix == ".ply" else None
+        parts, materials = ([plain], []) if plain is not None else _read_trimesh(path, suffix, label)
     vertices, faces, attrs = _merge(parts, materials)
     if len(faces) == 0:
         raise InputError(f"{label}: no triangles in the file (expected a triangle or polygon mesh)")
@@ -238,6 +241,73 @@ def _sniff(path: Path, suffix: str, label: str) -> None:
         raise InputError(f"{label}: not a PLY file (a PLY starts with 'ply')")
     if suffix in (".obj", ".gltf") and b"\x00" in head:
         raise InputError(f"{label}: binary data, but a {suffix} file is text (is it another format, misnamed?)")
+
+
+_PLY_FLOATS = {"float": "f4", "float32": "f4", "double": "f8", "float64": "f8"}
+_PLY_COUNTS = {"uchar": "u1", "uint8": "u1"}
+_PLY_INDICES = {"int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4"}
+
+
+def _read_plain_ply(path: Path, label: str):
+    """The part of a binary PLY holding only what a plain triangle mesh has
+    (``vertex`` with float x, y, z; ``face`` with a uchar-counted int list of
+    three indices each; nothing else), read straight from its bytes: the
+    same vertices and faces as trimesh's reader, without its scene and
+    visuals (4-5 ms of a 13k-vertex body, about 5 % of a fit). Any other
+    PLY (ASCII, colours, normals, UVs, polygons, other elements, a size
+    that does not match the header) returns None and is read by trimesh.
+
+    Returns
+    -------
+    GltfPart or None
+        ``vertices`` (n, 3) float64 and ``faces`` (m, 3) int64, as in the file.
+    """
+    from .gltf import GltfPart
+
+    with open(path, "rb") as f:
+        data = f.read()
+    end = data.find(b"end_header", 0, 65536)
+    if end < 0:
+        return None
+    body = data.index(b"\n", end) + 1
+    lines = [line.split() for line in data[:end].decode("ascii", "replace").splitlines()]
+    lines = [w for w in lines if w and w[0] not in ("comment", "obj_info", "ply")]
+    if not lines or lines[0][:1] != ["format"] or len(lines[0]) < 3 or lines[0][2] != "1.0":
+        return None
+    order = {"binary_little_endian": "<", "binary_big_endian": ">"}.get(lines[0][1])
+    props = [w for w in lines[1:]]
+    want = [["element", "vertex"], ["property", None, "x"], ["property", None, "y"], ["property", None, "z"],
+            ["element", "face"], ["property", "list", None, None, None]]
+    if order is None or len(props) != len(want):
+        return None
+    for got, pattern in zip(props, want):
+        if got[:1] == ["element"] and len(got) != 3 or got[:1] != ["element"] and len(got) != len(pattern):
+            return None
+        if any(p is not None and g != p for g, p in zip(got, pattern)):
+            return None
+    kinds = {props[k][1] for k in (1, 2, 3)}
+    count, index = props[5][2], props[5][3]
+    if (len(kinds) != 1 or kinds.pop() not in _PLY_FLOATS or count not in _PLY_COUNTS or index not in _PLY_INDICES
+            or props[5][4] not in ("vertex_indices", "vertex_index")):
+        return None
+    try:
+        n, m = int(props[0][2]), int(props[4][2])
+    except ValueError:
+        return None
+    real = order + _PLY_FLOATS[props[1][1]]
+    face = np.dtype([("k", _PLY_COUNTS[count]), ("i", order + _PLY_INDICES[index], (3,))])
+    size = np.dtype(real).itemsize
+    if n <= 0 or m <= 0 or len(data) != body + 3 * n * size + m * face.itemsize:
+        return None
+    verts = np.frombuffer(data, real, 3 * n, body).reshape(n, 3).astype(np.float64)
+    rows = np.frombuffer(data, face, m, body + 3 * n * size)
+    if (rows["k"] != 3).any():
+        return None
+    faces = rows["i"].astype(np.int64)
+    if faces.min() < 0 or faces.max() >= n:
+        return None  # trimesh says what is wrong
+    check_finite(verts, label)
+    return GltfPart(vertices=verts, faces=faces)
 
 
 def _trimesh_load(path: Path, suffix: str, label: str):
