@@ -1,21 +1,42 @@
 """Skin weights against ground truth, Blender's bone heat and the nearest bone.
 
-Weights-only protocol: the ground-truth rig is given, every weight set (ours,
-Blender's Automatic Weights, nearest bone, the ground truth) is moved by the
-same bone transforms, and the deformed vertices are compared with the ground
-truth's, in % of the mesh's height.
+Weights-only protocol (issue 11): the ground-truth rig is given, every weight
+set is moved by the same bone transforms, and its deformed vertices are
+compared with the ground truth's, in % of the mesh's height.
+
+Weight sets: ``geodesic`` (ours, ``bind``), ``nearest`` (``bind(method=
+"nearest")``), ``heat`` (Blender's Automatic Weights on the bones a rig of
+joint positions implies, :mod:`_skin_heat`), ``heat-file`` (the same with the
+bone tails the anny JSONs store: a stronger heat, anny only) and
+``nearest-bone`` (each vertex to its nearest head-tail bone of those, weight
+1: the issue's nearest baseline).
+
+Aggregation: a case is one mesh in one pose; per case the mean over all
+vertices, the mean over the vertices the pose moves (more than 1e-3 of the
+height in the ground truth), the 99th percentile and the max; each printed
+number is the MEAN OVER THE CASES of one of them, the worst case's p99 and
+max beside in parentheses. This is the protocol of issue 11's heat table:
+``heat`` and ``nearest-bone`` on the 10 anny bodies x 7 poses give 0.070 /
+0.136 / 1.15 / 2.30 and 0.067 / - / 1.73 / 5.29 against the issue's 0.067 /
+0.138 / 1.12 / 2.17 and 0.069 / - / 1.86 / 5.32 (its five posed bodies are
+not in ../shared/data; the check line prints both). Until this protocol the
+script printed the worst case's max (heat 5.63, twice the issue's 2.17) and
+a pooled p99, and gave Blender the JSONs' tails (``heat-file``, whose head
+weights are better in spineHead: its mean 0.126 against 0.220).
 
 - anny bodies (``--anny ../shared/data/bodies_dev``): anny's own mixamo
   weights (``weights/``, one file for the whole topology) posed by the seven
-  poses of ``posed/`` (their rotations, as local rotations of the ground-truth
-  rig). The two bodies of ``posed/`` are checked against its posed meshes; the
-  other bodies take the same poses (T-pose bodies dev00's, A-pose dev08's).
-  Per pose: mean over all vertices, mean over the vertices the pose moves
-  (more than 1e-3 of the height), 99th percentile and max.
+  poses of ``posed/`` (their rotations ``R_world`` are, in the README's
+  composition G_b = G_parent R_b, local rotations of a rig whose rest
+  orientations are the identity). The two bodies of ``posed/`` are checked
+  against its posed meshes (the protocol's floor: 2.2e-7 of the height); the
+  other bodies take the same rotations about their own joints (T-pose bodies
+  dev00's, A-pose dev08's). Per pose and per body, and where the worst 1 % of
+  ours lie (which joints the ground truth and ours give those vertices).
 - artist characters (``--real ../shared/data/real``): the GLB's own skeleton
   and weights (``load_character``) are the ground truth; the joints the JSON
   marks deforming may get weight; 10 random poses (seed 0: each joint turned
-  0-45 degrees about a random axis).
+  0-45 degrees about a random axis), and the files' own animations.
 - speed: warm ``bind`` on a 13k-vertex body and on the same body subdivided to
   about 300k vertices, beside Blender's heat on the 13k body; peak memory of
   each bind in a fresh process.
@@ -23,13 +44,8 @@ truth's, in % of the mesh's height.
   weights against the ground-truth rig with its weights, the same local
   rotations on both.
 
-Blender runs in a subprocess of this script (bpy keeps global state); meshes
-shorter than 1 unit are scaled to 2 first (heat fails silently below about
-1), weights are renormalised (Blender drops weights under 0.025), and
-vertices it leaves in no group are counted and kept at rest, as Blender's
-armature modifier does.
-
     python benchmarks/bench_skin.py                               # speed on a bundled body
+    python benchmarks/bench_skin.py --anny ../shared/data/bodies_dev --no-speed --poses spineHead,sitCombo
     python benchmarks/bench_skin.py --anny ../shared/data/bodies_dev --real ../shared/data/real --end-to-end
 """
 
@@ -45,13 +61,17 @@ from pathlib import Path
 
 import numpy as np
 
+from _skin_heat import blender_tails, heat_weights
+from _skin_report import (aggregate, case_stats, print_issue_check, print_per_pose, print_table, print_worst,
+                          worst_vertices)
+
 POSES_T = ["elbowL90", "elbowR90", "kneeL90", "armsDown60", "spineHead", "wristFistL", "sitCombo"]
 POSES_A = ["elbowL90", "elbowR90", "kneeL90", "armsUp60", "spineHead", "wristFistL", "sitCombo"]
 MOVED = 1e-3  # of the height: a vertex the pose moves
 
 
 # --------------------------------------------------------------------------
-# deformation and errors
+# deformation
 
 
 def lbs(vertices, rig, dense, pose) -> np.ndarray:
@@ -65,13 +85,6 @@ def lbs(vertices, rig, dense, pose) -> np.ndarray:
     blend = np.einsum("vj,jab->vab", w, mats[:, :3, :])
     out = np.einsum("vab,vb->va", blend[:, :, :3], vertices) + blend[:, :, 3]
     out[total <= 0] = vertices[total <= 0]
-    return out
-
-
-def stats(err: np.ndarray, moved: np.ndarray | None = None) -> dict:
-    out = {"mean": float(err.mean()), "p99": float(np.percentile(err, 99)), "max": float(err.max())}
-    if moved is not None and moved.any():
-        out["moved_mean"] = float(err[moved].mean())
     return out
 
 
@@ -89,111 +102,25 @@ def random_poses(n_joints: int, count: int = 10, seed: int = 0) -> list:
     return poses
 
 
-# --------------------------------------------------------------------------
-# Blender's bone heat, in a subprocess
+def nearest_bone(mesh, rig, deforming, tails) -> np.ndarray:
+    """(v, j) weights: each vertex to the deforming joint whose head-tail bone
+    is nearest, weight 1 (the issue's nearest-bone baseline)."""
+    from autorig_warp.skin.bones import segment_distances
 
-
-def _blender_tails(rig, deforming) -> np.ndarray:
-    """A tail per joint for Blender's bones: the child that continues the
-    parent's direction best (the spine's next joint, not a shoulder), else the
-    end site, else half the parent bone further on."""
-    pos = rig.positions
-    tails = np.empty_like(pos)
-    scale = float(np.ptp(pos, axis=0).max()) or 1.0
-    for j in range(len(rig)):
-        kids = rig.children(j)
-        p = rig.parents[j]
-        up = pos[j] - pos[p] if p >= 0 else np.array([0.0, 1.0, 0.0])
-        if kids:
-            d = [(pos[c] - pos[j]) @ up / (np.linalg.norm(pos[c] - pos[j]) * np.linalg.norm(up) + 1e-30) for c in kids]
-            tails[j] = pos[kids[int(np.argmax(d))]]
-        elif np.all(np.isfinite(rig.end_sites[j])):
-            tails[j] = rig.end_sites[j]
-        else:
-            tails[j] = pos[j] + 0.5 * up if p >= 0 else pos[j] + 0.05 * scale * up
-        if np.linalg.norm(tails[j] - pos[j]) < 1e-4 * scale:  # Blender deletes zero-length bones
-            tails[j] = pos[j] + np.array([0.0, 1e-3 * scale, 0.0])
-    return tails
-
-
-def heat_weights(jobs: list) -> list:
-    """Blender's Automatic Weights for each (mesh, rig, deforming mask[, tails]):
-    the bones' tails where the rig's file gives them (the anny JSONs do), else
-    :func:`_blender_tails`.
-
-    Returns, per job, (dense (v, j) weights renormalised, unweighted vertex
-    count, seconds in parent_set)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        for k, (mesh, rig, deforming, *given) in enumerate(jobs):
-            tails = given[0] if given and given[0] is not None else _blender_tails(rig, deforming)
-            height = mesh.height
-            scale = 2.0 / height if height < 1.0 else 1.0
-            np.savez(tmp / f"job{k}.npz", vertices=mesh.vertices * scale, faces=mesh.faces,
-                     heads=rig.positions * scale, tails=tails * scale,
-                     parents=rig.parents, deform=deforming, names=np.array(rig.names))
-        proc = subprocess.run([sys.executable, __file__, "--heat-worker", str(tmp), str(len(jobs))],
-                              capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"Blender worker failed: {proc.stderr.strip().splitlines()[-1:]}")
-        out = []
-        for k in range(len(jobs)):
-            r = np.load(tmp / f"out{k}.npz")
-            dense = r["weights"]
-            total = dense.sum(axis=1, keepdims=True)
-            out.append((np.divide(dense, total, out=np.zeros_like(dense), where=total > 0),
-                        int((total[:, 0] <= 0).sum()), float(r["seconds"])))
-        return out
-
-
-def _heat_worker(folder: Path, count: int) -> None:
-    import bpy
-
-    for k in range(count):
-        job = np.load(folder / f"job{k}.npz")
-        bpy.ops.wm.read_factory_settings(use_empty=True)
-        me = bpy.data.meshes.new("body")
-        me.from_pydata(job["vertices"].tolist(), [], job["faces"].tolist())
-        me.update()
-        obj = bpy.data.objects.new("body", me)
-        bpy.context.scene.collection.objects.link(obj)
-        arm_data = bpy.data.armatures.new("rig")
-        arm = bpy.data.objects.new("rig", arm_data)
-        bpy.context.scene.collection.objects.link(arm)
-        bpy.context.view_layer.objects.active = arm
-        bpy.ops.object.mode_set(mode="EDIT")
-        bones = []
-        for j, name in enumerate(job["names"]):
-            eb = arm_data.edit_bones.new(str(name))
-            eb.head, eb.tail = job["heads"][j].tolist(), job["tails"][j].tolist()
-            eb.use_deform = bool(job["deform"][j])
-            if job["parents"][j] >= 0:
-                eb.parent = bones[job["parents"][j]]
-            bones.append(eb)
-        bpy.ops.object.mode_set(mode="OBJECT")
-        bpy.ops.object.select_all(action="DESELECT")
-        obj.select_set(True)
-        arm.select_set(True)
-        bpy.context.view_layer.objects.active = arm
-        t = time.perf_counter()
-        bpy.ops.object.parent_set(type="ARMATURE_AUTO", keep_transform=True)
-        seconds = time.perf_counter() - t
-        names = [str(n) for n in job["names"]]
-        col = {g.index: names.index(g.name) for g in obj.vertex_groups if g.name in names}
-        weights = np.zeros((len(me.vertices), len(names)), np.float64)
-        for v in me.vertices:
-            for g in v.groups:
-                if g.group in col:
-                    weights[v.index, col[g.group]] = g.weight
-        np.savez(folder / f"out{k}.npz", weights=weights, seconds=seconds)
+    joints = np.flatnonzero(deforming)
+    near = joints[np.argmin(segment_distances(mesh.vertices, rig.positions[joints], tails[joints]), axis=1)]
+    dense = np.zeros((len(mesh.vertices), len(rig)))
+    dense[np.arange(len(dense)), near] = 1.0
+    return dense
 
 
 # --------------------------------------------------------------------------
 # the cases
 
 
-def anny_cases(folder: Path) -> list:
-    """(name, mesh, rig, ground-truth dense weights, [(pose name, Pose, posed mesh or None)], bone tails)."""
+def anny_cases(folder: Path, bodies: str = "dev*", only=None) -> list:
+    """(name, mesh, rig, ground-truth dense weights, [(pose name, Pose, posed mesh or None)], bone tails)
+    of the bodies matching ``bodies``, the poses in ``only`` (all when None)."""
     import autorig_warp as ar
     from autorig_warp.types import Pose
 
@@ -203,8 +130,10 @@ def anny_cases(folder: Path) -> list:
         for p in poses:
             rot_of[(body[-1], p)] = json.loads((folder / "posed" / f"{body}__{p}.json").read_text())["rotations"]
     cases = []
-    for mesh_path in sorted(folder.glob("dev*.ply")):
+    for mesh_path in sorted(folder.glob(f"{bodies}.ply")):
         name = mesh_path.stem
+        if name.startswith("template") or name[-1] not in "TA":
+            continue
         mesh = ar.load_mesh(mesh_path)
         rig = ar.load_rig(mesh_path.with_suffix(".json"))
         joints = {j["name"]: j for j in json.loads(mesh_path.with_suffix(".json").read_text())["joints"]}
@@ -217,12 +146,15 @@ def anny_cases(folder: Path) -> list:
         kind = name[-1]
         poses = []
         for p in POSES_T if kind == "T" else POSES_A:
+            if only and p not in only:
+                continue
             rot = np.broadcast_to(np.eye(3), (len(rig), 3, 3)).copy()
             for bone, r in rot_of[(kind, p)].items():
                 rot[rig.index(bone)] = np.array(r["R_world"])
             posed = folder / "posed" / f"{name}__{p}.ply"
             poses.append((p, Pose(rot), ar.load_mesh(posed).vertices if posed.exists() else None))
-        cases.append((name, mesh, rig, dense, poses, tails))
+        if poses:  # a T-pose body takes no armsUp60
+            cases.append((name, mesh, rig, dense, poses, tails))
     return cases
 
 
@@ -295,12 +227,13 @@ def _ours(mesh, rig, deforming, resolution):
     return {"geodesic": geo.dense().astype(np.float64), "nearest": near.dense().astype(np.float64)}, seconds
 
 
-def evaluate_case(name, mesh, rig, gt, deforming, poses, heat, resolution) -> dict:
-    """Errors of each weight set under each pose, in % of the height."""
+def evaluate_case(name, mesh, rig, gt, deforming, poses, others, resolution, keep=False) -> dict:
+    """Errors of ours and of each set of ``others`` {method: (v, j) weights}
+    under each pose, in % of the height; ``keep`` keeps the per-vertex errors
+    and weights for :func:`_skin_report.worst_vertices`."""
     h = mesh.height
     sets, seconds = _ours(mesh, rig, deforming, resolution)
-    if heat is not None:
-        sets["heat"] = heat[0]
+    sets.update(others)
     rows = {m: [] for m in sets}
     errors = {m: [] for m in sets}
     for label, pose, posed in poses:
@@ -311,48 +244,33 @@ def evaluate_case(name, mesh, rig, gt, deforming, poses, heat, resolution) -> di
         moved = np.linalg.norm(truth - mesh.vertices, axis=1) > MOVED * h
         for m, dense in sets.items():
             err = np.linalg.norm(lbs(mesh.vertices, rig, dense, pose) - truth, axis=1) / h * 100
-            rows[m].append({"pose": label, **stats(err, moved)})
-            errors[m].append(err.astype(np.float32))
-    unweighted = {m: int((d.sum(axis=1) <= 0).sum()) for m, d in sets.items()}
-    return {"name": name, "vertices": len(mesh.vertices), "bind_s": seconds, "rows": rows, "unweighted": unweighted,
-            "heat_s": None if heat is None else heat[2], "_errors": {m: np.concatenate(e) for m, e in errors.items()}}
+            rows[m].append({"pose": label, **case_stats(err, moved)})
+            if keep:
+                errors[m].append(err.astype(np.float32))
+    out = {"name": name, "vertices": len(mesh.vertices), "bind_s": seconds, "rows": rows,
+           "unweighted": {m: int((d.sum(axis=1) <= 0).sum()) for m, d in sets.items()}}
+    if keep:
+        out.update(_errors={m: np.stack(e) for m, e in errors.items()}, _gt=gt.astype(np.float32),
+                   _dense={"geodesic": sets["geodesic"].astype(np.float32)}, _names=list(rig.names),
+                   _vertices=mesh.vertices, _joints=rig.positions, _height=h, _poses=[p[0] for p in poses])
+    return out
 
 
-def _moved(rows) -> float:
-    vals = [r["moved_mean"] for r in rows if "moved_mean" in r]
-    return float(np.mean(vals)) if vals else float("nan")
-
-
-def summary(result: dict, method: str) -> str:
-    rows = result["rows"][method]
-    mean = np.mean([r["mean"] for r in rows])
-    p99 = np.max([r["p99"] for r in rows])
-    pooled99 = np.percentile(result["_errors"][method], 99)
-    mx = np.max([r["max"] for r in rows])
-    return f"{mean:.3f} / {_moved(rows):.3f} / {pooled99:.2f} / {p99:.2f} / {mx:.2f}"
-
-
-COLUMNS = ("mean / moved-mean / p99 of all vertices of all poses / worst p99 of one pose / max, % of height; "
-           "moved-mean over the poses that move some vertex")
-
-
-def print_table(title: str, results: list, methods: list) -> None:
-    print(f"\n{title}: {COLUMNS}; unweighted vertices")
-    print("| model | vertices | " + " | ".join(methods) + " | unweighted (" + ", ".join(methods) + ") |")
-    print("|---|---|" + "---|" * (len(methods) + 1))
-    for r in results:
-        cells = [summary(r, m) if m in r["rows"] else "-" for m in methods]
-        unw = ", ".join(str(r["unweighted"].get(m, "-")) for m in methods)
-        print(f"| {r['name']} | {r['vertices']} | " + " | ".join(cells) + f" | {unw} |")
-
-
-def pooled(results: list, method: str) -> str:
-    rows = [row for r in results if method in r["rows"] for row in r["rows"][method]]
-    if not rows:
-        return "-"
-    every = np.concatenate([r["_errors"][method] for r in results if method in r["_errors"]])
-    return (f"{np.mean([r['mean'] for r in rows]):.3f} / {_moved(rows):.3f} / {np.percentile(every, 99):.2f} / "
-            f"{np.max([r['p99'] for r in rows]):.2f} / {np.max([r['max'] for r in rows]):.2f}")
+def peer_sets(cases: list, deforming: list, tails: list, heat: bool, file_tails: list | None = None) -> list:
+    """Per case {method: (v, j) weights} of the peers: nearest-bone, and
+    Blender's heat (``heat``; ``heat-file`` too where ``file_tails`` has the
+    case's own tails)."""
+    out = [{"nearest-bone": nearest_bone(m, r, d, t)} for (m, r), d, t in zip(cases, deforming, tails)]
+    if not heat:
+        return out
+    jobs = [(m, r, d, t) for (m, r), d, t in zip(cases, deforming, tails)]
+    extra = [k for k, t in enumerate(file_tails or []) if t is not None]
+    runs = heat_weights(jobs + [(*cases[k], deforming[k], file_tails[k]) for k in extra])
+    for k, run in enumerate(runs[: len(jobs)]):
+        out[k]["heat"] = run[0]
+    for k, run in zip(extra, runs[len(jobs):]):
+        out[k]["heat-file"] = run[0]
+    return out
 
 
 # --------------------------------------------------------------------------
@@ -420,44 +338,87 @@ def speed(mesh_path: Path, rig_path: Path, resolution: int, repeats: int, with_h
               f"(min {min(times):.3f}); peak RSS {peak:.0f} MiB, {peak - base:.0f} MiB above the process before bind")
     if with_heat:
         runs = heat_weights([(mesh, rig, np.ones(len(rig), bool))] * repeats)
-        print(f"  Blender heat on the body: {np.median([r[2] for r in runs]):.3f} s (median of {repeats}, parent_set only)")
+        print(f"  Blender heat on the body: {np.median([r[2] for r in runs]):.3f} s (median of {repeats}, "
+              "parent_set only)")
 
 
 def end_to_end(cases: list, resolution: int) -> None:
     """Fitted rig + our weights against the ground-truth rig + its weights."""
     import autorig_warp as ar
     from autorig_warp.bind import bind
+    from autorig_warp.types import Pose
 
-    print("\nend to end: fit_rig's rig + our weights vs the ground-truth rig + its weights, same local rotations")
-    print("| body | mean | moved-mean | worst p99 | max |")
-    print("|---|---|---|---|---|")
+    print("\nend to end: fit_rig's rig + our weights vs the ground-truth rig + its weights, same local rotations; "
+          "mean / moved-mean / p99 / max, means over the poses, (worst pose's p99 / max)")
+    print("| body | mean | moved-mean | p99 | max | worst p99 | worst max |")
+    print("|---|---|---|---|---|---|---|")
     for name, mesh, rig, gt, poses, _ in cases:
         fitted = ar.fit_rig(mesh).rig
         skin = bind(mesh, fitted, resolution=resolution)
         h = mesh.height
-        col = np.array([fitted.index(n) for n in rig.names])
+        where = {n: i for i, n in enumerate(rig.names)}
         rows = []
         for _, pose, _ in poses:
             truth = lbs(mesh.vertices, rig, gt, pose)
-            from autorig_warp.types import Pose
-
-            ours_pose = Pose(np.stack([pose.rotations[list(col).index(j)] if j in col else np.eye(3) for j in range(len(fitted))]))
+            ours_pose = Pose(np.stack([pose.rotations[where[n]] if n in where else np.eye(3) for n in fitted.names]))
             ours = lbs(mesh.vertices, fitted, skin.dense().astype(np.float64), ours_pose)
             err = np.linalg.norm(ours - truth, axis=1) / h * 100
-            rows.append(stats(err, np.linalg.norm(truth - mesh.vertices, axis=1) > MOVED * h))
-        print(f"| {name} | {np.mean([r['mean'] for r in rows]):.3f} | {np.mean([r['moved_mean'] for r in rows]):.3f} | "
-              f"{np.max([r['p99'] for r in rows]):.2f} | {np.max([r['max'] for r in rows]):.2f} |")
+            rows.append(case_stats(err, np.linalg.norm(truth - mesh.vertices, axis=1) > MOVED * h))
+        a = aggregate(rows)
+        print(f"| {name} | {a['mean']:.3f} | {a['moved_mean']:.3f} | {a['p99']:.2f} | {a['max']:.2f} | "
+              f"{a['worst_p99']:.2f} | {a['worst_max']:.2f} |")
+
+
+def _anny(args, resolution: int, heat: bool, report: dict) -> None:
+    only = set(args.poses.split(",")) if args.poses else None
+    if only and only - set(POSES_T + POSES_A):
+        raise SystemExit(f"unknown poses {sorted(only - set(POSES_T + POSES_A))}; the anny poses: "
+                         + ", ".join(dict.fromkeys(POSES_T + POSES_A)))
+    cases = anny_cases(args.anny, args.bodies, only)
+    if not cases:
+        raise SystemExit(f"no anny body matches {args.bodies!r} in {args.anny} with those poses")
+    every = [np.ones(len(r), bool) for _, _, r, _, _, _ in cases]
+    peers = peer_sets([(m, r) for _, m, r, _, _, _ in cases], every, [blender_tails(r) for _, _, r, _, _, _ in cases],
+                      heat, [t for *_, t in cases])
+    results = [evaluate_case(n, m, r, gt, d, poses, p, resolution, keep=True)
+               for (n, m, r, gt, poses, _), d, p in zip(cases, every, peers)]
+    methods = [m for m in ("geodesic", "heat", "heat-file", "nearest", "nearest-bone") if m in results[0]["rows"]]
+    print_table(f"anny bodies ({len(results)}), per body", results, methods)
+    report["anny_per_pose"] = print_per_pose("anny bodies, per pose (the cases: the bodies in that pose)", results,
+                                             methods)
+    print_issue_check(results)
+    report["anny_worst"] = worst_vertices(results, "geodesic", args.worst)
+    print_worst(report["anny_worst"], "geodesic", args.worst)
+    report["anny"] = results
+    if args.end_to_end:
+        end_to_end(cases, resolution)
+
+
+def _real(args, resolution: int, heat: bool, report: dict) -> None:
+    cases = artist_cases(args.real)
+    tails = [blender_tails(r) for _, _, r, _, _, _, _ in cases]
+    peers = peer_sets([(m, r) for _, m, r, _, _, _, _ in cases], [d for *_, d, _, _ in cases], tails, heat)
+    methods = [m for m in ("geodesic", "heat", "nearest", "nearest-bone") if heat or m != "heat"]
+    results = [evaluate_case(n, m, r, gt, d, [(f"random{k}", p, None) for k, p in enumerate(poses)], pp, resolution)
+               for (n, m, r, gt, d, poses, _), pp in zip(cases, peers)]
+    print_table("artist characters, 10 random poses (seed 0)", results, methods)
+    animated = [evaluate_case(n, m, r, gt, d, anims, pp, resolution)
+                for (n, m, r, gt, d, _, anims), pp in zip(cases, peers) if anims]
+    print_table("artist characters, the files' own animations (10 frames of each)", animated, methods)
+    report["real"] = results
+    report["real_animations"] = animated
 
 
 def main(argv=None) -> int:
-    if argv is None and len(sys.argv) > 1 and sys.argv[1] == "--heat-worker":
-        _heat_worker(Path(sys.argv[2]), int(sys.argv[3]))
-        return 0
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--anny", type=Path, help="bodies_dev folder (weights/, posed/)")
+    ap.add_argument("--bodies", default="dev*", help="glob of the anny bodies' names (default dev*)")
+    ap.add_argument("--poses", help="comma-separated anny poses (default all seven)")
+    ap.add_argument("--worst", type=float, default=0.01, help="fraction of ours' errors in the worst-vertex report")
     ap.add_argument("--real", type=Path, help="artist characters: NAME.json + the original GLB/glTF")
     ap.add_argument("--resolution", type=int, default=None, help="binding grid (default: bind's)")
     ap.add_argument("--no-heat", action="store_true", help="skip Blender even where bpy is installed")
+    ap.add_argument("--no-speed", action="store_true", help="skip the speed and memory section")
     ap.add_argument("--end-to-end", action="store_true")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--big", type=int, default=300_000, help="vertices of the subdivided body")
@@ -476,40 +437,22 @@ def main(argv=None) -> int:
     resolution = args.resolution or DEFAULT_RESOLUTION
     heat = not args.no_heat and importlib.util.find_spec("bpy") is not None
     if not heat:
-        print("Blender heat: not run (" + ("--no-heat" if args.no_heat else "bpy not installed: pip install .[blender]") + ")")
-    methods = ["geodesic", "heat", "nearest"] if heat else ["geodesic", "nearest"]
+        why = "--no-heat" if args.no_heat else "bpy not installed: pip install .[blender]"
+        print(f"Blender heat: not run ({why})")
     report = {"resolution": resolution}
     if args.anny:
-        cases = anny_cases(args.anny)
-        hw = heat_weights([(m, r, np.ones(len(r), bool), t) for _, m, r, _, _, t in cases]) if heat else [None] * len(cases)
-        results = [evaluate_case(n, m, r, gt, np.ones(len(r), bool), poses, hh, resolution)
-                   for (n, m, r, gt, poses, _), hh in zip(cases, hw)]
-        print_table("anny bodies, 7 poses each", results, methods)
-        posed = [r for r in results if r["name"] in ("dev00_male_avg_T", "dev08_male_avg_A")]
-        for label, group in (("the 2 posed/ bodies", posed), (f"all {len(results)} bodies", results)):
-            print(f"  pooled over {label} ({COLUMNS.split(',')[0]}): " + "; ".join(f"{m} {pooled(group, m)}" for m in methods))
-        report["anny"] = results
-        if args.end_to_end:
-            end_to_end(cases, resolution)
+        _anny(args, resolution, heat, report)
     if args.real:
-        cases = artist_cases(args.real)
-        hw = heat_weights([(m, r, d) for _, m, r, _, d, _, _ in cases]) if heat else [None] * len(cases)
-        results = [evaluate_case(n, m, r, gt, d, [(f"random{k}", p, None) for k, p in enumerate(poses)], hh, resolution)
-                   for (n, m, r, gt, d, poses, _), hh in zip(cases, hw)]
-        print_table("artist characters, 10 random poses (seed 0)", results, methods)
-        animated = [evaluate_case(n, m, r, gt, d, anims, hh, resolution)
-                    for (n, m, r, gt, d, _, anims), hh in zip(cases, hw) if anims]
-        print_table("artist characters, the files' own animations (10 frames of each)", animated, methods)
-        report["real"] = results
-        report["real_animations"] = animated
-    body = ar.data_path("dev00_male_avg_T.ply")
-    speed(body, ar.data_path("dev00_male_avg_T.json"), resolution, args.repeats, heat, args.big)
+        _real(args, resolution, heat, report)
+    if not args.no_speed:
+        body = ar.data_path("dev00_male_avg_T.ply")
+        speed(body, ar.data_path("dev00_male_avg_T.json"), resolution, args.repeats, heat, args.big)
     if args.out:
         from autorig_warp.io.atomic import atomic_path
 
-        def public(value):  # the per-vertex error arrays stay out of the JSON
+        def public(value):  # the per-vertex arrays stay out of the JSON
             if isinstance(value, dict):
-                return {k: public(v) for k, v in value.items() if not k.startswith("_")}
+                return {k: public(v) for k, v in value.items() if not str(k).startswith("_")}
             return [public(v) for v in value] if isinstance(value, list) else value
 
         with atomic_path(args.out) as tmp:
