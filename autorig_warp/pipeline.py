@@ -66,13 +66,17 @@ def _tree_correspond(graph, grid):
 
 def _articulated_place(template, scaled, graph, grid, landmarks, chains):
     from .place import place_joints
+    from .upper import refine_upper
 
-    return place_joints(template, graph, grid, landmarks, chains)
+    # the shoulders and the head where the shape puts them, timed with the placement
+    fitted = place_joints(template, graph, grid, landmarks, chains)
+    return refine_upper(fitted, template, graph, grid, landmarks, chains)
 
 
 #: The methods of :func:`fit_rig`, by name: ``"paper"`` (§4.4 octants, §5.1
 #: scaling in parts, §5.2 snapping, as published) and ``"articulated"`` (the
-#: tree's correspondence and chains laid along their skeleton paths).
+#: tree's correspondence, chains laid along their skeleton paths, then the
+#: shoulders and the head moved where the shape puts them, :mod:`autorig_warp.upper`).
 METHODS = {
     "articulated": Method(_tree_correspond, _articulated_place, "place", detach_props=True, chains=True,
                           fingers=True),

@@ -1,0 +1,120 @@
+"""The upper-body pass (autorig_warp.upper): shoulders and head from the shape."""
+
+import json
+
+import numpy as np
+import pytest
+
+import autorig_warp as ar
+from autorig_warp.data import data_path
+from autorig_warp.evaluate import evaluate_roles
+from autorig_warp.upper import head_base, outside_share, section_areas, shoulder_inside
+
+H = 100.0  # the synthetic bodies' height in voxels
+REAL = data_path().parent / "real"  # the bundled artist characters
+
+
+def column(neck_radius: float, head_radius, neck=(60, 70), head_top=90) -> tuple:
+    """A torso block, a round neck and a head on it, in a (40, 100, 40)
+    grid; ``head_radius(y)`` gives the head's radius at each height. Returns
+    the solid and the path up its middle (voxel centres)."""
+    solid = np.zeros((40, 100, 40), bool)
+    x, z = np.meshgrid(np.arange(40) + 0.5, np.arange(40) + 0.5, indexing="ij")
+    r = np.hypot(x - 20, z - 20)
+    solid[5:35, 30:neck[0], 10:30] = True
+    for y in range(neck[0], neck[1]):
+        solid[:, y, :] = r <= neck_radius
+    for y in range(neck[1], head_top):
+        solid[:, y, :] = r <= head_radius(y)
+    path = np.column_stack([np.full(60, 20.0), np.arange(30, 90) + 0.5, np.full(60, 20.0)])
+    return solid, path
+
+
+def test_head_on_a_thin_neck_goes_to_the_head_base():
+    solid, path = column(3, lambda y: 12)  # a toon's head on a neck tube
+    k = int(np.flatnonzero(path[:, 1] == 61.5)[0])  # the narrowest point, low in the tube
+    b = head_base(solid, H, path, k)
+    assert b is not None and path[b, 1] == 70.5  # the head's lowest slice
+
+
+def test_head_on_a_widening_neck_stays():
+    # a human neck: the cross-section grows gradually into the jaw
+    solid, path = column(4, lambda y: 4 + 0.25 * (y - 70))
+    k = int(np.flatnonzero(path[:, 1] == 65.5)[0])
+    assert head_base(solid, H, path, k) is None
+
+
+def test_head_base_outside_the_solid_is_silent():
+    solid, path = column(3, lambda y: 12)
+    off = path + [15.0, 0, 15.0]  # a path in the empty corner of the grid
+    assert head_base(solid, H, off, 5) is None
+
+
+def test_section_areas():
+    solid, path = column(3, lambda y: 12)
+    a = section_areas(solid, path[[0, 35, 45]], 30)
+    assert a[0] == 30 * 20  # the torso block
+    assert a[1] == np.count_nonzero(solid[:, 65, :])  # the neck disc
+    assert a[2] > 10 * a[1]  # the head
+    assert section_areas(solid, np.array([[1.0, 1.0, 1.0]]), 5)[0] == 0  # outside
+
+
+def arm() -> tuple:
+    """A horizontal arm tube (radius 3) along +X at y = z = 20, from a block."""
+    solid = np.zeros((60, 40, 40), bool)
+    y, z = np.meshgrid(np.arange(40) + 0.5, np.arange(40) + 0.5, indexing="ij")
+    solid[:, (np.hypot(y - 20, z - 20) <= 3)] = True
+    solid[:15, 5:35, 10:30] = True  # the torso
+    path = np.column_stack([np.arange(5, 55) + 0.5, np.full(50, 20.5), np.full(50, 20.5)])
+    return solid, path
+
+
+def test_shoulder_outside_the_arm_goes_onto_its_skeleton():
+    solid, path = arm()
+    elbow = np.array([40.5, 20.5, 20.5])
+    high = np.array([18.3, 30.5, 20.5])  # above the arm: the bone leaves the solid
+    assert outside_share(solid, high, elbow) > 0.2
+    new = shoulder_inside(solid, path, high, elbow)
+    assert new is not None and np.allclose(new, [18.3, 20.5, 20.5])  # the nearest point of the path
+    assert outside_share(solid, new, elbow) == 0
+
+
+def test_shoulder_inside_already_stays():
+    solid, path = arm()
+    assert shoulder_inside(solid, path, np.array([18.5, 21.0, 20.5]), np.array([40.5, 20.5, 20.5])) is None
+
+
+def test_outside_share():
+    solid, _ = arm()
+    assert outside_share(solid, np.array([20.5, 20.5, 20.5]), np.array([50.5, 20.5, 20.5])) == 0
+    assert outside_share(solid, np.array([20.5, 39.0, 20.5]), np.array([50.5, 39.0, 20.5])) == 1
+
+
+def test_anny_body_unchanged():
+    """On a human body both readings are silent: the pass returns the placement."""
+    from autorig_warp.chains import find_chains
+    from autorig_warp.pipeline import default_template
+    from autorig_warp.place import place_joints
+    from autorig_warp.upper import refine_upper
+
+    result = ar.fit_rig(data_path("dev08_male_avg_A.ply"), skin=False, fingers=False)
+    template = result.template
+    chains = find_chains(template)
+    placed = place_joints(template, result.graph, result.grid, result.landmarks, chains)
+    again = refine_upper(placed, template, result.graph, result.grid, result.landmarks, chains)
+    assert np.allclose(again.positions, placed.positions)
+    body = ~np.isin(np.arange(len(template)), chains.arm_l.digits + chains.arm_r.digits)  # fingers: their own pass
+    assert np.allclose(result.rig.positions[body], placed.positions[body])
+    assert default_template().names == template.names
+
+
+def test_artist_figure_shoulders_and_head():
+    """RiggedFigure (bundled, CC-BY-4.0): its box head's corners held the
+    template-offset shoulders (8.3 / 8.2 % of the height off the artist's
+    joints) and its neck tube the head joint (4.6 % low)."""
+    path = REAL / "RiggedFigure.json"
+    meta = json.loads(path.read_text())
+    result = ar.fit_rig(REAL / "RiggedFigure.ply", skin=False)
+    err = evaluate_roles(result.rig_in_file_frame(), ar.load_rig(path), height=float(meta["height"]))
+    assert err["head"] < 1.5
+    assert err["shoulder_l"] < 4.0 and err["shoulder_r"] < 4.0
