@@ -28,6 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import InputError
+from .shells import mesh_shells
 from .types import Mesh, VoxelGrid
 
 __all__ = ["voxelize", "grid_for", "fill_interior", "merge_shells", "mesh_shells", "estimate_bytes", "GridSpec", "FILLS"]
@@ -224,61 +225,6 @@ def fill_interior(labels: np.ndarray) -> np.ndarray:
     inside &= components != 0
     np.copyto(labels, VoxelGrid.FILLED, where=inside)
     return labels
-
-
-def mesh_shells(mesh: Mesh) -> tuple:
-    """How many separate shells a mesh has, and how many open (boundary) edges.
-
-    Vertices at the same position are welded first (to 1e-9 of the mesh's
-    extent), so a mesh whose triangles do not share vertices, or that repeats
-    them, counts as the surface it draws.
-
-    Returns
-    -------
-    shells : int
-        Connected components of the welded triangles.
-    open_edges : int
-        Edges used by exactly one triangle (0 for a closed mesh).
-    face_shell : (m,) int64
-        The shell of each triangle, numbered from 0.
-    open_shell : (shells,) bool
-        Whether each shell has open edges.
-    """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    v = mesh.vertices
-    extent = float(np.ptp(v, axis=0).max()) or 1.0
-    # from the low corner: coordinates far from the origin would overflow int64
-    q = np.round((v - v.min(axis=0)) / (1e-9 * extent)).astype(np.int64)
-    # weld by sorting the quantised positions (lexsort and diff: ~20x faster than unique(axis=0))
-    order = np.lexsort(q.T[::-1])
-    new = np.ones(len(q), bool)
-    new[1:] = np.any(np.diff(q[order], axis=0) != 0, axis=1)
-    weld = np.empty(len(q), np.int64)
-    weld[order] = np.cumsum(new) - 1
-    n = int(weld.max()) + 1 if len(weld) else 0
-    f = weld[mesh.faces]
-    a = np.minimum(f, f[:, [1, 2, 0]]).ravel()
-    b = np.maximum(f, f[:, [1, 2, 0]]).ravel()
-    real = a != b
-    a, b = a[real], b[real]
-    keys = a * n + b
-    keys.sort()
-    starts = np.flatnonzero(np.concatenate([[True], keys[1:] != keys[:-1], [True]]))
-    counts = np.diff(starts)
-    edges = np.column_stack([a, b])
-    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    _, comp = connected_components(graph, directed=False)
-    first = comp[f[:, 0]]
-    if (first == first[0]).all():  # the common case, one shell: no sort needed
-        shell_ids, face_shell = first[:1], np.zeros(len(f), np.int64)
-    else:
-        shell_ids, face_shell = np.unique(first, return_inverse=True)
-    single = keys[starts[:-1][counts == 1]]
-    open_shell = np.zeros(len(shell_ids), bool)
-    open_shell[np.searchsorted(shell_ids, comp[single // max(n, 1)])] = True
-    return int(len(shell_ids)), int((counts == 1).sum()), face_shell.astype(np.int64).ravel(), open_shell
 
 
 def merge_shells(labels: np.ndarray, interiors: np.ndarray, near: np.ndarray) -> np.ndarray:

@@ -654,3 +654,47 @@ def test_shells_are_counted_far_from_the_origin():
     near = exact_box([0, 0, 0], [1, 1, 1])
     far = exact_box([1e8, 1e8, 1e8], [1e8 + 1, 1e8 + 1, 1e8 + 1])
     assert mesh_shells(near)[:2] == mesh_shells(far)[:2] == (1, 0)
+
+
+def _shells_welding(mesh):
+    """mesh_shells by its general path (vertices welded first), for comparison."""
+    mod = importlib.import_module("autorig_warp.shells")
+    real = mod._closed_and_connected
+    mod._closed_and_connected = lambda faces, n: False
+    try:
+        return mod.mesh_shells(mesh)
+    finally:
+        mod._closed_and_connected = real
+
+
+def _same_shells(a, b):
+    return a[:2] == b[:2] and np.array_equal(a[2], b[2]) and a[2].dtype == b[2].dtype and np.array_equal(a[3], b[3])
+
+
+def test_shells_without_welding_where_that_cannot_change_them():
+    from autorig_warp.shells import _closed_and_connected
+    from autorig_warp.voxelize import mesh_shells
+
+    box = exact_box([0, 0, 0], [1, 2, 1])
+    two = Mesh(np.vstack([box.vertices, box.vertices + 5]), np.vstack([box.faces, box.faces + len(box.vertices)]))
+    # every triangle its own corners: closed only once welded
+    soup = Mesh(box.vertices[box.faces].reshape(-1, 3), np.arange(3 * len(box.faces)).reshape(-1, 3))
+    open_box = Mesh(box.vertices, box.faces[:-1])
+    # a fin: one edge of the box used by three triangles
+    fin = Mesh(np.vstack([box.vertices, [[3.0, 3.0, 3.0]]]), np.vstack([box.faces, [box.faces[0][:2].tolist() + [8]]]))
+    expect = {"box": True, "two": False, "soup": False, "open": False, "fin": False}
+    for name, mesh in (("box", box), ("two", two), ("soup", soup), ("open", open_box), ("fin", fin)):
+        assert _closed_and_connected(mesh.faces, len(mesh.vertices)) == expect[name], name
+        assert _same_shells(mesh_shells(mesh), _shells_welding(mesh)), name
+    assert mesh_shells(box)[:2] == (1, 0) and mesh_shells(two)[:2] == (2, 0) and mesh_shells(soup)[:2] == (1, 0)
+    assert mesh_shells(open_box)[1] > 0
+
+
+def test_shells_of_bundled_meshes_as_when_welded():
+    from autorig_warp.io.mesh import load_mesh
+    from autorig_warp.voxelize import mesh_shells
+
+    real = data_path().parent / "real"  # the shipped artist models
+    for path in (data_path("dev00_male_avg_T.ply"), *sorted(real.glob("*.ply"))):
+        mesh = load_mesh(path)
+        assert _same_shells(mesh_shells(mesh), _shells_welding(mesh)), path.name

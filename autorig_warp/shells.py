@@ -1,0 +1,102 @@
+"""How many shells a mesh is made of, and which are open (for §2's fill).
+
+:func:`mesh_shells` tells :func:`~autorig_warp.voxelize.voxelize` whether a
+mesh is one closed surface (one flood fill does) or needs each shell filled
+on its own; :func:`~autorig_warp.pipeline.detach_props` uses its shells too.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .types import Mesh
+
+__all__ = ["mesh_shells"]
+
+
+def mesh_shells(mesh: Mesh) -> tuple:
+    """How many separate shells a mesh has, and how many open (boundary) edges.
+
+    Vertices at the same position are welded first (to 1e-9 of the mesh's
+    extent), so a mesh whose triangles do not share vertices, or that repeats
+    them, counts as the surface it draws.
+
+    Returns
+    -------
+    shells : int
+        Connected components of the welded triangles.
+    open_edges : int
+        Edges used by exactly one triangle (0 for a closed mesh).
+    face_shell : (m,) int64
+        The shell of each triangle, numbered from 0.
+    open_shell : (shells,) bool
+        Whether each shell has open edges.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    if _closed_and_connected(mesh.faces, len(mesh.vertices)):
+        # welding merges vertices only: the welded mesh is one shell too, and
+        # every edge it has is used by an even number of triangles (each of its
+        # unwelded edges was), so none once
+        return 1, 0, np.zeros(len(mesh.faces), np.int64), np.zeros(1, bool)
+    v = mesh.vertices
+    extent = float(np.ptp(v, axis=0).max()) or 1.0
+    # from the low corner: coordinates far from the origin would overflow int64
+    q = np.round((v - v.min(axis=0)) / (1e-9 * extent)).astype(np.int64)
+    # weld by sorting the quantised positions (lexsort and diff: ~20x faster than unique(axis=0))
+    order = np.lexsort(q.T[::-1])
+    new = np.ones(len(q), bool)
+    new[1:] = np.any(np.diff(q[order], axis=0) != 0, axis=1)
+    weld = np.empty(len(q), np.int64)
+    weld[order] = np.cumsum(new) - 1
+    n = int(weld.max()) + 1 if len(weld) else 0
+    f = weld[mesh.faces]
+    a = np.minimum(f, f[:, [1, 2, 0]]).ravel()
+    b = np.maximum(f, f[:, [1, 2, 0]]).ravel()
+    real = a != b
+    a, b = a[real], b[real]
+    keys = a * n + b
+    keys.sort()
+    starts = np.flatnonzero(np.concatenate([[True], keys[1:] != keys[:-1], [True]]))
+    counts = np.diff(starts)
+    edges = np.column_stack([a, b])
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    _, comp = connected_components(graph, directed=False)
+    first = comp[f[:, 0]]
+    if (first == first[0]).all():  # the common case, one shell: no sort needed
+        shell_ids, face_shell = first[:1], np.zeros(len(f), np.int64)
+    else:
+        shell_ids, face_shell = np.unique(first, return_inverse=True)
+    single = keys[starts[:-1][counts == 1]]
+    open_shell = np.zeros(len(shell_ids), bool)
+    open_shell[np.searchsorted(shell_ids, comp[single // max(n, 1)])] = True
+    return int(len(shell_ids)), int((counts == 1).sum()), face_shell.astype(np.int64).ravel(), open_shell
+
+
+def _closed_and_connected(faces: np.ndarray, n: int) -> bool:
+    """Whether the triangles, as indexed (no welding), use every edge an
+    even number of times and are all connected: the common case of a
+    welded, closed body, decided without the weld's sort of the vertices
+    (about a third of :func:`mesh_shells`' time on a body)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    if len(faces) == 0 or n == 0:
+        return False
+    turned = faces[:, [1, 2, 0]]
+    a, b = np.minimum(faces, turned).ravel(), np.maximum(faces, turned).ravel()
+    real = a != b
+    keys = a[real] * n + b[real]
+    keys.sort()
+    starts = np.flatnonzero(np.concatenate([[True], keys[1:] != keys[:-1], [True]]))
+    if len(keys) == 0 or (np.diff(starts) % 2).any():
+        return False
+    edges = keys[starts[:-1]]
+    rows = edges // n
+    # sorted keys are already a CSR matrix's rows and columns, in order
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
+    graph = csr_matrix((np.ones(len(edges), np.int8), edges % n, indptr), shape=(n, n))
+    _, comp = connected_components(graph, directed=False)
+    first = comp[faces[:, 0]]
+    return bool((first == first[0]).all())
