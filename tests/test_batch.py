@@ -279,6 +279,26 @@ def test_a_killed_worker_is_recorded_and_replaced(tmp_path):
     assert_consistent(tmp_path / "out")
 
 
+def test_an_idle_worker_exits_at_once_and_keeps_what_it_printed():
+    """_exit_now skips the interpreter's shutdown: what the worker printed must
+    still reach its output, the exit status must be 0, the driver's end of
+    the pipe must see the worker gone."""
+    code = textwrap.dedent("""
+        import multiprocessing as mp, sys
+        from autorig_warp.batch.local import _exit_now
+        parent, child = mp.Pipe()
+        sys.stdout.write("printed, no newline")  # block-buffered: a pipe, not a terminal
+        sys.stderr.write("and to stderr")
+        try:
+            _exit_now(child)
+        finally:
+            print("never reached")
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == "printed, no newline" and done.stderr == "and to stderr"
+
+
 # ---------------------------------------------------------------------------
 # the Dask path
 

@@ -69,9 +69,13 @@ def warm_up(device: str = "cpu") -> float:
     """Make a worker ready: import the stages, load (or compile, the first
     time on a machine) the Warp kernel modules, and fit a bundled body at a
     small resolution, which also loads what the stages import on first use
-    (the mesh readers, scipy's parts), so that no mesh pays for it. Returns
-    the seconds it took."""
+    (the mesh readers, scipy's parts), then write and evaluate that fit in a
+    throw-away folder (the glTF writer, the evaluation), so that no mesh
+    pays for it (the first mesh's write and evaluation took ~0.05 s more
+    than the others' without). Returns the seconds it took."""
     t = time.perf_counter()
+    import tempfile
+
     import warp as wp
 
     from ..data import BODIES, data_path
@@ -83,7 +87,16 @@ def warm_up(device: str = "cpu") -> float:
     _quiet_init(wp)
     for module in (voxel_kernels, thin_kernels, skin_kernels):
         wp.load_module(module, device=device)
-    fit_rig(data_path(BODIES[0] + ".ply"), resolution=48, device=device)
+    mesh = Path(data_path(BODIES[0] + ".ply"))
+    result = fit_rig(mesh, resolution=48, device=device)
+    try:
+        from ..cli.fitfolder import write_fit_folder
+
+        with tempfile.TemporaryDirectory(prefix="autorig-warm-up-") as tmp:
+            write_fit_folder(result, Path(tmp) / mesh.stem, force=True)
+            _joint_error(mesh, Path(tmp) / mesh.stem / "rig.json")
+    except Exception:  # noqa: BLE001 - only a head start: the meshes' own writes say what is wrong
+        pass
     return time.perf_counter() - t
 
 

@@ -67,9 +67,13 @@ def float32_weights(skin, columns: np.ndarray) -> tuple:
     slots = max(4, -(-k // 4) * 4)
     index = np.pad(index, ((0, 0), (0, slots - k)))
     weight = np.pad(weight, ((0, 0), (0, slots - k)))
-    order = np.argsort(-weight, axis=1, kind="stable")
-    weight = np.take_along_axis(weight, order, axis=1)
-    index = np.take_along_axis(index, order, axis=1)
+    # largest first; the binding's own weights come sorted so (the sort would
+    # be the identity, a stable one on rows already non-increasing), ~0.6 ms
+    # of every character written
+    if not (weight[:, :-1] >= weight[:, 1:]).all():
+        order = np.argsort(-weight, axis=1, kind="stable")
+        weight = np.take_along_axis(weight, order, axis=1)
+        index = np.take_along_axis(index, order, axis=1)
     w32 = (weight / weight.sum(axis=1, keepdims=True)).astype(np.float32)
     w32[:, 0] = (1.0 - w32[:, 1:].astype(np.float64).sum(axis=1)).astype(np.float32)
     index[w32 == 0] = 0
