@@ -107,7 +107,8 @@ def worst_vertices(results: list, method: str = "geodesic", fraction: float = 0.
     Parameters
     ----------
     results : list of dict
-        :func:`bench_skin.evaluate_case` results kept with ``keep=True``.
+        :func:`bench_skin.evaluate_case` results kept with ``keep=True``,
+        all on one rig's joints (the mean weights are taken over them).
 
     Returns
     -------
@@ -120,11 +121,14 @@ def worst_vertices(results: list, method: str = "geodesic", fraction: float = 0.
     keep = [r for r in results if method in r.get("_errors", {})]
     if not keep:
         return []
+    names = keep[0]["_names"]
+    if any(r["_names"] != names for r in keep):
+        raise ValueError("worst_vertices averages weights over models: they must share one rig's joints")
     cut = np.quantile(np.concatenate([r["_errors"][method].ravel() for r in keep]), 1.0 - fraction)
     groups = defaultdict(lambda: {"count": 0, "err": [], "poses": Counter(), "models": set(),
                                   "gt": 0.0, "ours": 0.0, "offset": 0.0})
     for r in keep:
-        gt, ours, names = r["_gt"], r["_dense"][method], r["_names"]
+        gt, ours = r["_gt"], r["_dense"][method]
         errors = r["_errors"][method]
         for pose, err in zip(r["_poses"], errors):
             hit = np.flatnonzero(err > cut)
@@ -141,7 +145,6 @@ def worst_vertices(results: list, method: str = "geodesic", fraction: float = 0.
     total = sum(g["count"] for g in groups.values())
     out = []
     for (a, b), g in sorted(groups.items(), key=lambda kv: -kv[1]["count"]):
-        names = keep[0]["_names"]
         n = g["count"]
         out.append({"gt": a, "ours": b, "count": n, "share": n / total, "err_mean": float(np.mean(g["err"])),
                     "err_max": float(np.max(g["err"])), "poses": dict(g["poses"].most_common()),
