@@ -10,7 +10,9 @@ readings of the solid correct it where the body speaks, and are silent
 * :func:`centre_across`: torso, neck and head joints in the middle of their
   cross-section;
 * :func:`articulation` (:func:`thickness`, :func:`bend`): a knee or elbow
-  where the limb bends sharply or narrows between rigid parts.
+  where the limb bends sharply or narrows between rigid parts;
+* :func:`ankle`: the ankle where the lower leg's cross-section grows into
+  the foot.
 
 Everything is in grid coordinates (voxel units, +Y up, facing +Z), with the
 body's ``height`` in voxels, so nothing depends on the mesh's unit or
@@ -24,8 +26,9 @@ import numpy as np
 
 from .paths import arc
 
-__all__ = ["toe_tip", "neck_base", "centre_across", "articulation", "thickness", "bend", "TOE_FRONT",
-           "FOOTPRINT", "NECK_BASE_WIDTH", "ART_WINDOW", "ART_SIDE", "ART_DIP", "ART_BEND_DEG"]
+__all__ = ["toe_tip", "neck_base", "centre_across", "articulation", "thickness", "bend", "ankle", "section_area",
+           "TOE_FRONT", "FOOTPRINT", "NECK_BASE_WIDTH", "ART_WINDOW", "ART_SIDE", "ART_DIP", "ART_BEND_DEG",
+           "ANKLE_GROWTH", "ANKLE_SEARCH", "ANKLE_RANGE"]
 
 #: The front part of a footprint whose centre the toes aim at (fraction of
 #: the height back from the footprint's front end: the toes and the ball of
@@ -47,6 +50,20 @@ ART_WINDOW, ART_SIDE, ART_DIP = 0.12, 0.15, 0.5
 #: within the window on the anny bodies (18-31 deg on the artist
 #: characters, near the hip); a knee bent 90 deg by 90 deg.
 ART_BEND_DEG = 45.0
+#: The ankle (:func:`ankle`) is where the lower leg's horizontal
+#: cross-section has grown to this many times its least area above the
+#: foot: on the tuned bodies (dev00-dev04, CesiumMan, MaleBaseMesh,
+#: RiggedFigure) 1.5 put it 0.2 % of the height above the rigs' ankles on
+#: average (1.35: 0.2 % below).
+ANKLE_GROWTH = 1.5
+#: Heights (fractions of the body's height above the floor) between which
+#: the lower leg's least cross-section is sought: above the footprint
+#: (:data:`FOOTPRINT`), below the calf.
+ANKLE_SEARCH = (0.039, 0.12)
+#: An ankle found outside these heights (fractions of the height) is not
+#: one (a boot, a robot's leg as wide as its foot): the prior stays. The
+#: rigs put it at 4.2-6.6 %.
+ANKLE_RANGE = (0.015, 0.09)
 
 
 def neck_base(solid: np.ndarray, neck: np.ndarray) -> int | None:
@@ -211,3 +228,77 @@ def centre_across(solid: np.ndarray, points: np.ndarray) -> np.ndarray:
         piece = np.argwhere(lab == lab[i, k])
         out[j, 0] = float(piece[:, 0].mean()) + 0.5
     return out
+
+
+def section_area(solid: np.ndarray, point) -> int:
+    """Voxels in the piece of the horizontal slice of ``solid`` through
+    ``point`` (grid coordinates) that holds the point; 0 when it is outside."""
+    from scipy import ndimage
+
+    i, y, k = np.floor(np.asarray(point, np.float64)).astype(int)
+    if not (0 <= y < solid.shape[1] and 0 <= i < solid.shape[0] and 0 <= k < solid.shape[2]) or not solid[i, y, k]:
+        return 0
+    lab, _ = ndimage.label(solid[:, y, :])
+    return int(np.count_nonzero(lab == lab[i, k]))
+
+
+def ankle(solid: np.ndarray, height: float, path: np.ndarray) -> tuple | None:
+    """Where the ankle is on a leg's path (hip to toes, grid coordinates),
+    from the shape; None where the shape is silent.
+
+    Laid by the template's bone lengths along the path to the toes, the
+    ankle follows the foot's length: a toon's long feet pulled it onto the
+    foot (KayKitMannequin 7.4 % of the height off), a short one lifted it.
+    The shape says where the foot starts: going down the leg, the
+    horizontal cross-section of the leg (the piece of the slice the path
+    passes through) is least just above the foot and then grows into it.
+    The ankle is where it has grown to :data:`ANKLE_GROWTH` times that
+    least area (the least sought between the heights :data:`ANKLE_SEARCH`;
+    the height interpolated between two slices), on the path's descending
+    part. Silent when that height falls outside :data:`ANKLE_RANGE` or the
+    path does not come down there.
+
+    Returns
+    -------
+    (int, (3,) float64) or None
+        ``j``, the first path point below the ankle, and the ankle (on the
+        path between points ``j - 1`` and ``j``).
+    """
+    rows = np.flatnonzero(solid.any(axis=(0, 2)))
+    if len(rows) == 0 or len(path) < 3:
+        return None
+    floor = int(rows[0])
+    low = int(np.argmin(path[:, 1]))
+    down = path[: low + 1]
+
+    def first_below(y: float) -> int | None:
+        j = np.flatnonzero(down[:, 1] <= y)
+        return int(j[0]) if len(j) and j[0] > 0 else None
+
+    lo, hi = (floor + int(np.ceil(f * height)) for f in ANKLE_SEARCH)
+    areas = {}
+    for y in range(floor, hi + 1):
+        j = first_below(y + 0.5)
+        if j is not None:
+            areas[y] = section_area(solid, [down[j, 0], y + 0.5, down[j, 2]])
+    above = [y for y in range(lo, hi + 1) if areas.get(y, 0) > 0]
+    if not above:
+        return None
+    least = min(above, key=lambda y: (areas[y], -y))  # the lowest of equal least areas
+    grown = ANKLE_GROWTH * areas[least]
+    at, prev = None, (least, areas[least])
+    for y in range(least - 1, floor - 1, -1):
+        if y not in areas:
+            continue
+        if areas[y] >= grown:  # between this slice's centre and the last one's, by the area
+            at = y + 0.5 + (areas[y] - grown) / (areas[y] - prev[1]) * (prev[0] - y)
+            break
+        prev = (y, areas[y])
+    if at is None or not ANKLE_RANGE[0] <= (at - floor) / height <= ANKLE_RANGE[1]:
+        return None
+    j = first_below(at)
+    if j is None:
+        return None
+    a, b = down[j - 1], down[j]
+    t = (a[1] - at) / (a[1] - b[1]) if a[1] != b[1] else 0.0
+    return j, a + t * (b - a)

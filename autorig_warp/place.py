@@ -24,8 +24,11 @@ Where the shape speaks, it corrects the prior (:mod:`autorig_warp.anatomy`):
 the toes end at the front of the footprint, the first neck joint sits at the
 neck's base (a fourth tie of the torso), torso, neck and head joints are
 centred across their cross-section, a knee or elbow goes where the limb
-bends sharply or narrows between rigid parts, and the pelvis point lies
-:data:`PELVIS_DROP` below the skeleton's leg-torso junction.
+bends sharply or narrows between rigid parts, the ankle where the leg's
+cross-section grows into the foot, and the pelvis point lies
+:data:`PELVIS_DROP` below the skeleton's leg-torso junction, or lower where
+that would put the hip balls high above the pelvis's widest slice; the hip
+balls are across at the thighs' centres (:mod:`autorig_warp.pelvis`).
 
 All the work is in voxel units (:mod:`autorig_warp.paths`), so the fit does
 not depend on where the mesh stands or on its unit.
@@ -35,10 +38,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .anatomy import articulation, centre_across, neck_base, toe_tip
+from .anatomy import ankle, articulation, centre_across, neck_base, toe_tip
 from .chains import find_chains, template_points
 from .errors import FitError, InputError
 from .io.roles import find_roles
+from .pelvis import HIP_ABOVE_WIDEST, PelvisShape, pelvis_shape
 from .paths import (arc, at_fraction, extend_tip, height_voxels, inside, march_out, narrowest, outward,
                     rotation, smooth, to_world)
 from .tree import tree_path
@@ -199,11 +203,26 @@ def _place_arm(fit: _Fit, limb, chest: int, hand: int, c_t, c_f) -> float:
     return float(pts[corner, 2] - fit.scale * fit.tpos[limb.upper, 2])
 
 
-def _lay_limb(fit: _Fit, limb, path: np.ndarray) -> None:
+def _lay_limb(fit: _Fit, limb, path: np.ndarray, end: tuple | None = None) -> None:
     """Lay the limb's chain along ``path`` by the template's fractions, in
     two pieces split at the middle joint where the shape shows it
-    (:func:`~autorig_warp.anatomy.articulation`)."""
+    (:func:`~autorig_warp.anatomy.articulation`). With ``end`` (``(j, point)``
+    from :func:`~autorig_warp.anatomy.ankle`: the end joint between path
+    points j - 1 and j), the chain is laid in two parts, up to the end joint
+    and on from it to the tip."""
     chain = _limb_chain(fit, limb)
+    if end is not None:
+        j, q = end
+        e = chain.index(limb.end)
+        _lay_limb_part(fit, limb, np.vstack([path[:j], q]), chain[:e + 1])
+        fit.lay(np.vstack([q, path[j:]]), chain[e:])
+        return
+    _lay_limb_part(fit, limb, path, chain)
+
+
+def _lay_limb_part(fit: _Fit, limb, path: np.ndarray, chain: list) -> None:
+    """Lay ``chain`` (from the limb's upper joint, through its middle one)
+    along ``path``, split at the middle joint where the shape shows it."""
     s_t = arc(fit.tpos[chain])
     k = articulation(fit.solid, fit.height, path, s_t[chain.index(limb.middle)] / s_t[-1]) if s_t[-1] > 0 else None
     if k is None:
@@ -214,16 +233,46 @@ def _lay_limb(fit: _Fit, limb, path: np.ndarray) -> None:
     fit.lay(path[k:], chain[m:])
 
 
-def _place_leg(fit: _Fit, limb, pelvis: int, foot: int, p_t, p_f) -> float:
-    """Lay a leg from the hip ball to the toes; returns the depth offset the
-    pelvis takes from it."""
+def _place_leg(fit: _Fit, limb, leg: np.ndarray, thigh, p_t, p_f) -> float:
+    """Lay a leg from the hip ball to the toes along ``leg`` (its path from
+    the pelvis junction); returns the depth offset the pelvis takes from it.
+
+    The hip ball is at the template's offset from the pelvis point, across
+    at the centre of the thigh (``thigh``, X and Z, from
+    :func:`~autorig_warp.pelvis.pelvis_shape`; None: the offset's); the
+    ankle where the shape shows it (:func:`~autorig_warp.anatomy.ankle`),
+    else by the template's fractions with the rest of the leg."""
     # the foot's skeleton turns forward at the ankle: aim its tip by the foot alone
-    pts = toe_tip(fit.solid, fit.height, fit.path(pelvis, foot, back=FOOT_BACK))
+    pts = toe_tip(fit.solid, fit.height, leg)
     hip = p_f + fit.scale * (fit.tpos[limb.upper] - p_t)
+    if thigh is not None:
+        hip[0] = thigh[0]
     fit.out[limb.upper] = hip
     near = int(np.argmin(np.linalg.norm(pts[: max(2, len(pts) // 2)] - hip, axis=1)))
-    _lay_limb(fit, limb, np.vstack([hip, pts[near + 1:]]))
+    path = np.vstack([hip, pts[near + 1:]])
+    _lay_limb(fit, limb, path, ankle(fit.solid, fit.height, path))
     return float(fit.out[limb.middle, 2] - fit.scale * fit.tpos[limb.middle, 2])
+
+
+def _lower_pelvis(fit: _Fit, shape: PelvisShape | None, p_t, p_f) -> np.ndarray:
+    """The pelvis point, moved down where the template's hip balls would sit
+    more than :data:`~autorig_warp.pelvis.HIP_ABOVE_WIDEST` above the
+    pelvis's widest slice (a wide, flat pelvis's skeleton junction lies high
+    above the crotch); the joints already placed at their offsets from it
+    (the root, a floor ``Root``) move with it. Returns the pelvis point."""
+    if shape is None:
+        return p_f
+    c = fit.chains
+    t_hips = float(np.mean(fit.tpos[[c.leg_l.upper, c.leg_r.upper], 1]))
+    hips = p_f[1] + fit.scale * (t_hips - p_t[1])
+    drop = min(0.0, shape.widest + HIP_ABOVE_WIDEST * fit.height - hips)
+    if drop == 0:
+        return p_f
+    torso, s, (s_p, s_c, _) = _torso_anchors(fit)
+    for j, sj in zip(torso, s):
+        if sj <= s_p or s_c <= s_p:  # the joints _place_torso put at the pelvis point's offsets
+            fit.out[j, 1] += drop
+    return p_f + [0.0, drop, 0.0]
 
 
 def _shift_depth(fit: _Fit, arm_depth: list, leg_depth: list, p_t, c_t, p_f, c_f) -> tuple:
@@ -291,8 +340,12 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
       hand, longest finger's tip, each at its template arc-length fraction.
       The shoulder ball is at the template's offset from the chest across and
       up, at the depth of the arm's path.
-    * Legs: the hip ball at the template's offset from the pelvis, then
-      twists, knee, ankle and toe tip along the path to the toes.
+    * Legs: the hip ball at the template's offset from the pelvis point
+      (lowered with the pelvis point where it would sit high above the
+      pelvis's widest slice), across at the thigh's centre; then twists
+      and knee along the path to the ankle, which goes where the leg's
+      cross-section grows into the foot (else by the template's
+      fractions), and on to the toe tip.
     * The torso's depth comes from the limbs (:func:`_shift_depth`).
     * Clavicles and hip bones follow the chest-to-shoulder and
       pelvis-to-hip similarity; fingers, toes and the head's children follow
@@ -329,7 +382,11 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
     c, idx = chains, landmarks.index
     p_t, c_t, p_f, c_f = _place_torso(fit, idx["pelvis"], idx["chest"], idx["head"])
     arm_depth = [_place_arm(fit, limb, idx["chest"], idx[f"hand_{s}"], c_t, c_f) for s, limb in (("l", c.arm_l), ("r", c.arm_r))]
-    leg_depth = [_place_leg(fit, limb, idx["pelvis"], idx[f"foot_{s}"], p_t, p_f) for s, limb in (("l", c.leg_l), ("r", c.leg_r))]
+    legs = [fit.path(idx["pelvis"], idx[f"foot_{s}"], back=FOOT_BACK) for s in "lr"]
+    shape = pelvis_shape(fit.solid, fit.height, *legs)
+    p_f = _lower_pelvis(fit, shape, p_t, p_f)
+    thighs = (shape.thigh_l, shape.thigh_r) if shape is not None else (None, None)
+    leg_depth = [_place_leg(fit, limb, leg, thigh, p_t, p_f) for limb, leg, thigh in zip((c.leg_l, c.leg_r), legs, thighs)]
     p_f, c_f = _shift_depth(fit, arm_depth, leg_depth, p_t, c_t, p_f, c_f)
     out, t, n = fit.out, fit.tpos, fit.n
     for limb, a_t, a_f in ((c.arm_l, c_t, c_f), (c.arm_r, c_t, c_f), (c.leg_l, p_t, p_f), (c.leg_r, p_t, p_f)):
