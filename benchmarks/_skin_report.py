@@ -153,9 +153,10 @@ def worst_vertices(results: list, method: str = "geodesic", fraction: float = 0.
     return out
 
 
-def print_worst(groups: list, method: str, fraction: float, top: int = 12) -> None:
+def print_worst(groups: list, method: str, fraction: float, top: int = 12, label: str = "") -> None:
+    """The largest ``top`` groups of :func:`worst_vertices`, a table headed by ``label``."""
     total = sum(g["count"] for g in groups)
-    print(f"\nworst {fraction:.0%} of {method}'s (case, vertex) errors ({total} pairs), grouped by the dominant "
+    print(f"\n{label}worst {fraction:.0%} of {method}'s (case, vertex) errors ({total} pairs), grouped by the dominant "
           f"joint (ground truth -> {method}); mean weights; offset from the ground truth's dominant joint "
           "(x left, y up, z front, % of height)")
     print("| share | gt -> ours | gt weights | ours | err mean / max | poses | models | offset |")

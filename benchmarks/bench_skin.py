@@ -399,9 +399,12 @@ def _real(args, resolution: int, heat: bool, report: dict) -> None:
     tails = [blender_tails(r) for _, _, r, _, _, _, _ in cases]
     peers = peer_sets([(m, r) for _, m, r, _, _, _, _ in cases], [d for *_, d, _, _ in cases], tails, heat)
     methods = [m for m in ("geodesic", "heat", "nearest", "nearest-bone") if heat or m != "heat"]
-    results = [evaluate_case(n, m, r, gt, d, [(f"random{k}", p, None) for k, p in enumerate(poses)], pp, resolution)
-               for (n, m, r, gt, d, poses, _), pp in zip(cases, peers)]
+    results = [evaluate_case(n, m, r, gt, d, [(f"random{k}", p, None) for k, p in enumerate(poses)], pp, resolution,
+                             keep=True) for (n, m, r, gt, d, poses, _), pp in zip(cases, peers)]
     print_table("artist characters, 10 random poses (seed 0)", results, methods)
+    report["real_worst"] = {r["name"]: worst_vertices([r], "geodesic", args.worst) for r in results}
+    for name, groups in report["real_worst"].items():
+        print_worst(groups, "geodesic", args.worst, top=6, label=f"{name}, 10 random poses: ")
     animated = [evaluate_case(n, m, r, gt, d, anims, pp, resolution)
                 for (n, m, r, gt, d, _, anims), pp in zip(cases, peers) if anims]
     print_table("artist characters, the files' own animations (10 frames of each)", animated, methods)
