@@ -212,7 +212,7 @@ def print_rows(rows: dict, held_out: list) -> None:
     for body, r in rows.items():
         o, p = mean(r.get("ours")), mean(r.get("pin"))
         better = "ours" if o < p else "Pin." if p < o else "-"
-        held = "held" if any(body.startswith(h) for h in held_out) else "tuned"
+        held = "-" if not held_out else "held" if any(body.startswith(h) for h in held_out) else "tuned"
         print(f"  {body:<28} {held:>5} {fmt(o, 6)} {fmt(p, 6)} {fmt(mean(r.get('ours'), LEAVES), 6)} "
               f"{fmt(mean(r.get('pin'), LEAVES), 6)} {better:>7} {fmt(r.get('ours_s', np.nan))} "
               f"{fmt(r.get('pin_s', np.nan))} {fmt(r.get('pin_wall', np.nan))}")
