@@ -12,9 +12,12 @@ scales) and its throughput is per mesh of that sample. The Dask cluster is
 started before its clock (a cluster is already up when one submits to it);
 the workers' warm-up (imports, Warp kernels) is inside it, as for the pool.
 
-Then the overheads that decide a large run: the driver writing one manifest
-row, and the Dask scheduler's rate on empty tasks, and an extrapolation to
-100,000 meshes on N machines.
+Then where a worker's time goes per mesh (its rows' own clocks: the fit's
+stages, the binding, writing, the joint error, the rest) and the ceiling of
+the 1-worker ratio those times allow (see :func:`ceiling`); the overheads
+that decide a large run: the driver writing one manifest row, and the Dask
+scheduler's rate on empty tasks, and an extrapolation to 100,000 meshes on N
+machines.
 
     python benchmarks/bench_batch.py
     python benchmarks/bench_batch.py --folder ../shared/data/bodies_dev
@@ -176,6 +179,49 @@ def report_row(label: str, n: int, total: float, cpu: float, startup=None) -> di
     return {"total": total, "per_min": per_min, "steady_min": steady_min, "n": n, "cpu_per_mesh": cpu / n}
 
 
+def breakdown(rows) -> dict:
+    """Mean seconds per mesh inside a worker, by part, from the manifest rows
+    (the worker's own clocks): the fit's stages but the binding, the binding,
+    writing the folder, the joint error, and the rest (hashing the input,
+    the memory check, the template, the row)."""
+    rows = [r for r in rows if r["status"] == "ok"]
+    parts = {"fit stages": 0.0, "bind": 0.0, "write": 0.0, "evaluate": 0.0, "rest": 0.0, "total": 0.0}
+    for r in rows:
+        t = r["timings_s"]
+        stages = sum(v for k, v in t.items() if k not in ("total", "write", "evaluate", "bind"))
+        parts["fit stages"] += stages
+        parts["bind"] += t.get("bind", 0.0)
+        parts["write"] += t.get("write", 0.0)
+        parts["evaluate"] += t.get("evaluate", 0.0)
+        parts["rest"] += t["total"] - stages - t.get("bind", 0.0) - t.get("write", 0.0) - t.get("evaluate", 0.0)
+        parts["total"] += t["total"]
+    parts = {k: v / max(1, len(rows)) for k, v in parts.items()}
+    print("  inside the worker, mean per mesh: " + ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in parts.items()))
+    return parts
+
+
+def ceiling(process_s: float, total_s: float, summary) -> None:
+    """What 1-worker ratio the per-mesh work allows.
+
+    One process per mesh costs P = S + w (S its start-up: interpreter,
+    imports, Warp, first use; w the mesh's work); a batch of n costs
+    U + n (w + h) + E (U the worker's start-up, h the hand-over, E the
+    end). The ratio n P / (U + n (w + h) + E) tends to P / (w + h): the 10x
+    target needs w + h <= P / 10 however many meshes, and at n meshes
+    w + h <= (n P / 10 - U - E) / n.
+    """
+    rows = [r for r in summary.rows.values() if r["status"] == "ok"]
+    n = len(summary.rows)
+    inside = sum(r["timings_s"]["total"] for r in rows) / max(1, len(rows))
+    up = max(summary.startup_s) if summary.startup_s else 0.0
+    rest = total_s - up - n * inside  # hand-over, the driver's own start and the workers' end
+    need_n = (n * process_s / 10 - up - max(rest, 0.0)) / n
+    print(f"  ceiling: one process per mesh P = {process_s:.2f} s; in the batch w = {inside:.3f} s a mesh inside "
+          f"the worker, worker start-up U = {up:.2f} s, the rest {rest:.2f} s in all; ratio now "
+          f"{n * process_s / total_s:.2f}x, with no start-up nor hand-over {process_s / inside:.2f}x. "
+          f"10x needs w <= {process_s / 10 * 1e3:.0f} ms a mesh (any n), <= {need_n * 1e3:.0f} ms at n = {n}")
+
+
 def extrapolate(per_mesh_s: float, cores: int, row_s: float, sched_rate: float, startup_s: float,
                 written: int, files: int) -> None:
     """100,000 meshes on N machines of ``cores`` workers, from the measured per-mesh time."""
@@ -263,6 +309,8 @@ def main(argv=None) -> int:
     inside = statistics.median(r["timings_s"]["total"] for r in s1.rows.values())
     print(f"per mesh, 1 worker: {per_mesh * 1e3:.0f} ms of wall time once started, of which {inside * 1e3:.0f} ms "
           "inside the worker (median; read, fit, write, evaluate); the rest is the hand-over")
+    breakdown(s1.rows.values())
+    ceiling(proc["total"] / proc["n"], one["total"], s1)
     folder = next(p for p in (tmp / "j1_0").iterdir() if p.is_dir())
     written = sum(f.stat().st_size for f in folder.iterdir())
     extrapolate(per_mesh, os.cpu_count() or 1, row_s, rate, statistics.median(s1.startup_s),
