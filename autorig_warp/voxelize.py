@@ -215,15 +215,57 @@ def fill_interior(labels: np.ndarray) -> np.ndarray:
     -------
     (X, Y, Z) uint8
         ``labels``, with 2 on the interior.
+
+    Notes
+    -----
+    When the grid's boundary layer is empty (the margin), the pieces of
+    empty voxels are searched only among the voxels with a non-empty voxel
+    on both sides along every axis (:func:`_fill_enclosed`): the others see
+    the boundary along a row, so they are outside. The same voxels are
+    filled as by labelling every empty voxel (``scipy.ndimage.label``, which
+    the other grids still use), in about a quarter of the time on a body.
     """
     from scipy import ndimage  # deferred: importing scipy.ndimage costs ~0.1 s
 
+    if labels.ndim == 3 and labels.dtype == np.uint8 and labels.flags.c_contiguous and _boundary_empty(labels):
+        return _fill_enclosed(labels)
     components, _ = ndimage.label(labels == 0, structure=ndimage.generate_binary_structure(3, 1))
     outside = components[0, 0, 0]
     # component 0 is the surface; every other one but the outside is interior
     inside = components != outside
     inside &= components != 0
     np.copyto(labels, VoxelGrid.FILLED, where=inside)
+    return labels
+
+
+def _boundary_empty(labels: np.ndarray) -> bool:
+    return not (labels[[0, -1]].any() or labels[:, [0, -1]].any() or labels[:, :, [0, -1]].any())
+
+
+def _fill_enclosed(labels: np.ndarray) -> np.ndarray:
+    """:func:`fill_interior` of a grid whose boundary layer is empty, by the
+    Warp kernels :func:`~autorig_warp.kernels.voxel.column_ends` and
+    :func:`~autorig_warp.kernels.voxel.fill_enclosed` on the CPU (``labels``
+    is host memory, modified in place through a Warp view of it)."""
+    import warp as wp
+
+    from .kernels import voxel as kernels
+
+    nx, ny, nz = labels.shape
+    ends = []
+    for shape in ((nx, ny), (nx, nz), (ny, nz)):
+        e = np.empty(shape + (2,), np.int32)
+        e[..., 0], e[..., 1] = 2**30, -1  # an empty column: first > last (no overflow at first + 1)
+        ends.append(wp.array(e, dtype=wp.int32, device="cpu"))
+    grid = wp.array(labels, dtype=wp.uint8, device="cpu", copy=False)
+    walls = wp.array(np.flatnonzero(labels != 0), dtype=wp.int64, device="cpu")  # ascending
+    wp.launch(kernels.column_ends, dim=1, inputs=[walls, ny, nz], outputs=ends, device="cpu")
+    # the voxels strictly between a Z column's ends bound the search's queue
+    span = ends[0].numpy()
+    room = int(np.maximum(span[..., 1].astype(np.int64) - span[..., 0] - 1, 0).sum())
+    queue = wp.empty(max(room, 1), dtype=wp.vec3i, device="cpu")
+    wp.launch(kernels.fill_enclosed, dim=1, inputs=[*ends, wp.uint8(VoxelGrid.FILLED)], outputs=[grid, queue],
+              device="cpu")
     return labels
 
 

@@ -698,3 +698,35 @@ def test_shells_of_bundled_meshes_as_when_welded():
     for path in (data_path("dev00_male_avg_T.ply"), *sorted(real.glob("*.ply"))):
         mesh = load_mesh(path)
         assert _same_shells(mesh_shells(mesh), _shells_welding(mesh)), path.name
+
+
+def _fill_by_labelling(labels):
+    """fill_interior's definition, by scipy's labelling of every empty voxel."""
+    from scipy import ndimage
+
+    components, _ = ndimage.label(labels == 0, structure=ndimage.generate_binary_structure(3, 1))
+    inside = (components != components[0, 0, 0]) & (components != 0)
+    out = labels.copy()
+    out[inside] = VoxelGrid.FILLED
+    return out
+
+
+def test_fill_searches_hidden_voxels_only_and_fills_the_same():
+    from autorig_warp.voxelize import fill_interior
+
+    rng = np.random.default_rng(11)
+    for trial in range(400):
+        shape = tuple(int(n) for n in rng.integers(1, 12, 3))
+        labels = (rng.random(shape) < rng.random() * 0.8).astype(np.uint8)
+        if trial % 4:  # an empty boundary layer (the margin): the kernels' case; else scipy's
+            labels[[0, -1]] = 0
+            labels[:, [0, -1]] = 0
+            labels[:, :, [0, -1]] = 0
+        assert np.array_equal(fill_interior(labels.copy()), _fill_by_labelling(labels)), (trial, shape)
+
+
+def test_fill_of_a_body_surface_as_by_labelling(body):
+    from autorig_warp.voxelize import fill_interior
+
+    surface = (body[2].labels == VoxelGrid.SURFACE).astype(np.uint8)
+    assert np.array_equal(fill_interior(surface.copy()), _fill_by_labelling(surface))

@@ -315,3 +315,115 @@ def fill_by_winding(
     q = wp.mesh_query_point_sign_winding_number(mesh, c, 1.0e7, 2.0, 0.5)
     if q.result and q.sign < 0.0:
         out_labels[i, j, k] = wp.uint8(2)
+
+
+@wp.kernel
+def column_ends(
+    voxels: wp.array(dtype=wp.int64),
+    ny: int,
+    nz: int,
+    out_z: wp.array3d(dtype=wp.int32),
+    out_y: wp.array3d(dtype=wp.int32),
+    out_x: wp.array3d(dtype=wp.int32),
+):
+    """One thread: for every column of the grid along each axis, the index of
+    its first and of its last non-empty voxel (``out_z[i, j] = (first,
+    last)`` along Z, ``out_y[i, k]`` along Y, ``out_x[j, k]`` along X; left
+    as initialised, first > last, where a column has none). ``voxels``: the
+    flat (C-order) indices of the non-empty voxels, ascending."""
+    for m in range(voxels.shape[0]):
+        l = voxels[m]
+        k = int(l % wp.int64(nz))
+        j = int((l / wp.int64(nz)) % wp.int64(ny))
+        i = int(l / (wp.int64(nz) * wp.int64(ny)))
+        if out_z[i, j, 0] > k:
+            out_z[i, j, 0] = k
+        out_z[i, j, 1] = k
+        if out_y[i, k, 0] > j:
+            out_y[i, k, 0] = j
+        out_y[i, k, 1] = j
+        if out_x[j, k, 0] > i:
+            out_x[j, k, 0] = i
+        out_x[j, k, 1] = i
+
+
+@wp.func
+def hidden(ends_z: wp.array3d(dtype=wp.int32), ends_y: wp.array3d(dtype=wp.int32), ends_x: wp.array3d(dtype=wp.int32),
+           i: int, j: int, k: int) -> bool:
+    """Whether voxel (i, j, k) has a non-empty voxel on both sides along every
+    axis: a voxel that has not sees the grid's boundary along a straight row
+    of empty voxels."""
+    return (ends_z[i, j, 0] < k and k < ends_z[i, j, 1] and ends_y[i, k, 0] < j and j < ends_y[i, k, 1]
+            and ends_x[j, k, 0] < i and i < ends_x[j, k, 1])
+
+
+# label values fill_enclosed gives voxels while it works (a wall to the search either way)
+SEARCHED = wp.constant(wp.uint8(254))
+LEAKED = wp.constant(wp.uint8(255))
+
+
+@wp.func
+def visit(labels: wp.array3d(dtype=wp.uint8), ends_z: wp.array3d(dtype=wp.int32), ends_y: wp.array3d(dtype=wp.int32),
+          ends_x: wp.array3d(dtype=wp.int32), i: int, j: int, k: int, queue: wp.array(dtype=wp.vec3i), tail: int) -> int:
+    """One neighbour of the search: queued if empty and hidden (returns the
+    new tail), -1 if empty and not hidden (the piece reaches the outside)."""
+    if labels[i, j, k] != wp.uint8(0):
+        return tail
+    if not hidden(ends_z, ends_y, ends_x, i, j, k):
+        return -1
+    labels[i, j, k] = SEARCHED
+    queue[tail] = wp.vec3i(i, j, k)
+    return tail + 1
+
+
+@wp.kernel
+def fill_enclosed(
+    ends_z: wp.array3d(dtype=wp.int32),
+    ends_y: wp.array3d(dtype=wp.int32),
+    ends_x: wp.array3d(dtype=wp.int32),
+    filled: wp.uint8,
+    labels: wp.array3d(dtype=wp.uint8),
+    out_queue: wp.array(dtype=wp.vec3i),
+):
+    """One thread: ``filled`` on every empty voxel that no path of empty
+    voxels (through faces) links to the grid's boundary, for a grid whose
+    boundary layer is all empty. A voxel that sees the boundary along a row
+    (not :func:`hidden`) is linked; so the empty voxels that are not linked
+    are the 6-connected pieces of hidden empty voxels that touch no unhidden
+    empty voxel, and only the hidden ones are searched (breadth first,
+    ``out_queue`` holding each piece's voxels), not the whole outside."""
+    tail = int(0)
+    for i in range(1, labels.shape[0] - 1):
+        for j in range(1, labels.shape[1] - 1):
+            for k in range(ends_z[i, j, 0] + 1, ends_z[i, j, 1]):
+                if labels[i, j, k] != wp.uint8(0) or not hidden(ends_z, ends_y, ends_x, i, j, k):
+                    continue
+                start = tail
+                labels[i, j, k] = SEARCHED
+                out_queue[tail] = wp.vec3i(i, j, k)
+                tail += 1
+                head = int(start)
+                leaks = bool(False)
+                while head < tail:
+                    p = out_queue[head]
+                    head += 1
+                    # a hidden voxel is inside the boundary layer: its neighbours are in the grid
+                    for n in range(6):
+                        axis = n // 2
+                        step = 2 * (n % 2) - 1
+                        got = visit(labels, ends_z, ends_y, ends_x, p[0] + wp.where(axis == 0, step, 0),
+                                    p[1] + wp.where(axis == 1, step, 0), p[2] + wp.where(axis == 2, step, 0),
+                                    out_queue, tail)
+                        if got < 0:
+                            leaks = True
+                        else:
+                            tail = got
+                value = wp.where(leaks, LEAKED, filled)
+                for m in range(start, tail):
+                    p = out_queue[m]
+                    labels[p[0], p[1], p[2]] = value
+    # the pieces that reach the outside are empty again
+    for m in range(tail):
+        p = out_queue[m]
+        if labels[p[0], p[1], p[2]] == LEAKED:
+            labels[p[0], p[1], p[2]] = wp.uint8(0)
