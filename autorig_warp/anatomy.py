@@ -28,7 +28,7 @@ from .paths import arc
 
 __all__ = ["toe_tip", "neck_base", "centre_across", "articulation", "thickness", "bend", "ankle", "section_area",
            "TOE_FRONT", "FOOTPRINT", "NECK_BASE_WIDTH", "ART_WINDOW", "ART_SIDE", "ART_DIP", "ART_BEND_DEG",
-           "ANKLE_GROWTH", "ANKLE_SEARCH", "ANKLE_RANGE"]
+           "ANKLE_GROWTH", "ANKLE_SEARCH", "ANKLE_RANGE", "ANKLE_CROP"]
 
 #: The front part of a footprint whose centre the toes aim at (fraction of
 #: the height back from the footprint's front end: the toes and the ball of
@@ -64,6 +64,9 @@ ANKLE_SEARCH = (0.039, 0.12)
 #: one (a boot, a robot's leg as wide as its foot): the prior stays. The
 #: rigs put it at 4.2-6.6 %.
 ANKLE_RANGE = (0.015, 0.09)
+#: The slices :func:`ankle` reads reach this far across (fraction of the
+#: height) past the leg's path.
+ANKLE_CROP = 0.1
 
 
 def neck_base(solid: np.ndarray, neck: np.ndarray) -> int | None:
@@ -264,12 +267,18 @@ def ankle(solid: np.ndarray, height: float, path: np.ndarray) -> tuple | None:
         ``j``, the first path point below the ankle, and the ankle (on the
         path between points ``j - 1`` and ``j``).
     """
-    rows = np.flatnonzero(solid.any(axis=(0, 2)))
-    if len(rows) == 0 or len(path) < 3:
+    if len(path) < 3:
         return None
-    floor = int(rows[0])
     low = int(np.argmin(path[:, 1]))
     down = path[: low + 1]
+    # the slices about the leg only (labelling whole slices cost 2 ms a fit):
+    # a lower leg or a foot is far narrower across than this
+    x0 = max(int(np.floor(down[:, 0].min() - ANKLE_CROP * height)), 0)
+    sub = solid[x0:int(np.ceil(down[:, 0].max() + ANKLE_CROP * height)) + 1]
+    rows = np.flatnonzero(sub.any(axis=(0, 2)))
+    if len(rows) == 0:
+        return None
+    floor = int(rows[0])  # the floor this foot stands on
 
     def first_below(y: float) -> int | None:
         j = np.flatnonzero(down[:, 1] <= y)
@@ -280,7 +289,7 @@ def ankle(solid: np.ndarray, height: float, path: np.ndarray) -> tuple | None:
     for y in range(floor, hi + 1):
         j = first_below(y + 0.5)
         if j is not None:
-            areas[y] = section_area(solid, [down[j, 0], y + 0.5, down[j, 2]])
+            areas[y] = section_area(sub, [down[j, 0] - x0, y + 0.5, down[j, 2]])
     above = [y for y in range(lo, hi + 1) if areas.get(y, 0) > 0]
     if not above:
         return None

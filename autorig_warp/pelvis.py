@@ -29,7 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["PelvisShape", "pelvis_shape", "THIGH_BELOW", "WIDEST_REACH", "WIDEST_MARGIN", "HIP_ABOVE_WIDEST"]
+__all__ = ["PelvisShape", "pelvis_shape", "THIGH_BELOW", "WIDEST_REACH", "WIDEST_MARGIN", "HIP_ABOVE_WIDEST", "CROP"]
 
 #: The thighs are read this far (fraction of the height) below the crotch.
 THIGH_BELOW = 0.03
@@ -44,6 +44,10 @@ WIDEST_MARGIN = 0.02
 #: widest slice: the mean over the tuned anny bodies dev00-dev04 (1.5 %).
 #: Above it, a wide pelvis's junction put them on the artist characters.
 HIP_ABOVE_WIDEST = 0.015
+#: The slices read reach this far across (fraction of the height) past the
+#: legs' paths: past the hips' sides (the pelvis is 0.1-0.2 of the height
+#: wide on every body measured).
+CROP = 0.2
 
 
 class PelvisShape(NamedTuple):
@@ -95,6 +99,12 @@ def pelvis_shape(solid: np.ndarray, height: float, leg_l: np.ndarray, leg_r: np.
         None when the slices do not show two legs parting below the
         junction (legs fused to the floor, a path leaving the solid).
     """
+    # the slices between the legs and a hip's width past them only (labelling
+    # whole slices, arms and all, cost 2 ms a fit)
+    xs = np.concatenate([leg_l[:, 0], leg_r[:, 0]])
+    cut = max(int(np.floor(xs.min() - CROP * height)), 0)
+    solid = solid[cut:int(np.ceil(xs.max() + CROP * height)) + 1]
+    leg_l, leg_r = leg_l - [cut, 0, 0], leg_r - [cut, 0, 0]
     top = int(min(np.floor(leg_l[0, 1]), np.floor(leg_r[0, 1])))
     bottom = int(max(np.floor(leg_l[:, 1].min()), np.floor(leg_r[:, 1].min())))
     crotch = None
@@ -122,18 +132,13 @@ def pelvis_shape(solid: np.ndarray, height: float, leg_l: np.ndarray, leg_r: np.
         piece = np.argwhere(lab == lab[a[0], a[2]]) + 0.5
         thighs.append(piece.mean(axis=0))
         sides += [piece[:, 0].min(), piece[:, 0].max()]
-    x0, x1 = min(sides) - WIDEST_MARGIN * height, max(sides) + WIDEST_MARGIN * height
-    best, widest = -1, None
-    for y in range(crotch, min(crotch + int(WIDEST_REACH * height), solid.shape[1])):
-        a = _row(leg_l, y)
-        i, k = (a[0], a[2]) if a is not None else np.floor(thighs[0]).astype(int)
-        lab = _label(solid, y)
-        if lab[i, k] == 0:
-            continue
-        xs = np.flatnonzero(lab == lab[i, k]) // lab.shape[1] + 0.5  # the piece's X, row-major (X, Z)
-        n = int(np.count_nonzero((xs >= x0) & (xs <= x1)))
-        if n > best:
-            best, widest = n, y + 0.5
-    if widest is None:
+    # the solid between the thighs' outer sides, slice by slice (what lies
+    # there is the pelvis: the hands hang farther out)
+    x0 = max(int(np.floor(min(sides) - WIDEST_MARGIN * height)), 0)
+    x1 = int(np.ceil(max(sides) + WIDEST_MARGIN * height))
+    counts = np.count_nonzero(solid[x0:x1, crotch:crotch + int(WIDEST_REACH * height), :], axis=(0, 2))
+    if len(counts) == 0:
         return None
-    return PelvisShape(crotch=crotch, thigh_l=thighs[0], thigh_r=thighs[1], widest=widest)
+    widest = crotch + int(np.argmax(counts)) + 0.5
+    back = np.array([cut, 0.0])
+    return PelvisShape(crotch=crotch, thigh_l=thighs[0] + back, thigh_r=thighs[1] + back, widest=widest)
