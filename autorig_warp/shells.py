@@ -2,16 +2,21 @@
 
 :func:`mesh_shells` tells :func:`~autorig_warp.voxelize.voxelize` whether a
 mesh is one closed surface (one flood fill does) or needs each shell filled
-on its own; :func:`~autorig_warp.pipeline.detach_props` uses its shells too.
+on its own, and :func:`merge_shells` then makes one solid of them;
+:func:`~autorig_warp.pipeline.detach_props` uses the shells too.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .types import Mesh
+from .types import Mesh, VoxelGrid
 
-__all__ = ["mesh_shells"]
+__all__ = ["mesh_shells", "merge_shells", "NEAR_REACH"]
+
+#: Two shells' interiors closer than this many voxels (through surface voxels
+#: only, away from the outside) touch: the surface between them is merged.
+NEAR_REACH = 2
 
 
 def mesh_shells(mesh: Mesh) -> tuple:
@@ -100,3 +105,40 @@ def _closed_and_connected(faces: np.ndarray, n: int) -> bool:
     _, comp = connected_components(graph, directed=False)
     first = comp[faces[:, 0]]
     return bool((first == first[0]).all())
+
+
+def merge_shells(labels: np.ndarray, interiors: np.ndarray, near: np.ndarray) -> np.ndarray:
+    """Make one solid of a mesh's several shells.
+
+    A mesh made of several shells (eyes, teeth, clothes, a body built of
+    separate limbs, rigid robot parts) has surfaces inside the body, and parts
+    that only touch. Left as surface, those would cut the interior into
+    pieces and cavities, and the skeleton would break up. So:
+
+    * empty voxels inside some shell become filled (label 2): a shell with a
+      hole lets the global flood fill in, its own winding number does not;
+    * surface voxels inside another shell, or between the interiors of two
+      shells that touch (within :data:`NEAR_REACH` voxels of both, away from
+      the outside), become inner surface (label 3, which counts as
+      filled, as labels > 1 do in the paper).
+
+    A shell's own outer surface stays surface: a single closed body is
+    unchanged, and parts that are apart stay apart.
+
+    Parameters
+    ----------
+    labels : (X, Y, Z) uint8
+        After the global fill; modified in place.
+    interiors : (X, Y, Z) bool
+        Voxels strictly inside at least one shell.
+    near : (X, Y, Z) uint8
+        For each voxel, how many shells' interiors lie within
+        :data:`NEAR_REACH` voxels of it.
+    """
+    from scipy import ndimage
+
+    np.copyto(labels, VoxelGrid.FILLED, where=(labels == VoxelGrid.EMPTY) & interiors)
+    touching = ndimage.binary_dilation(labels == VoxelGrid.EMPTY, structure=ndimage.generate_binary_structure(3, 1))
+    inner = (labels == VoxelGrid.SURFACE) & (interiors | ((near >= 2) & ~touching))
+    np.copyto(labels, VoxelGrid.INNER_SURFACE, where=inner)
+    return labels

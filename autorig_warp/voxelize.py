@@ -28,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .errors import InputError
-from .shells import mesh_shells
+from .shells import NEAR_REACH, merge_shells, mesh_shells
 from .types import Mesh, VoxelGrid
 
 __all__ = ["voxelize", "grid_for", "fill_interior", "merge_shells", "mesh_shells", "estimate_bytes", "GridSpec", "FILLS"]
@@ -269,43 +269,6 @@ def _fill_enclosed(labels: np.ndarray) -> np.ndarray:
     return labels
 
 
-def merge_shells(labels: np.ndarray, interiors: np.ndarray, near: np.ndarray) -> np.ndarray:
-    """Make one solid of a mesh's several shells.
-
-    A mesh made of several shells (eyes, teeth, clothes, a body built of
-    separate limbs, rigid robot parts) has surfaces inside the body, and parts
-    that only touch. Left as surface, those would cut the interior into
-    pieces and cavities, and the skeleton would break up. So:
-
-    * empty voxels inside some shell become filled (label 2): a shell with a
-      hole lets the global flood fill in, its own winding number does not;
-    * surface voxels inside another shell, or between the interiors of two
-      shells that touch (within :data:`NEAR_REACH` voxels of both, away from
-      the outside), become inner surface (label 3, which counts as
-      filled, as labels > 1 do in the paper).
-
-    A shell's own outer surface stays surface: a single closed body is
-    unchanged, and parts that are apart stay apart.
-
-    Parameters
-    ----------
-    labels : (X, Y, Z) uint8
-        After the global fill; modified in place.
-    interiors : (X, Y, Z) bool
-        Voxels strictly inside at least one shell.
-    near : (X, Y, Z) uint8
-        For each voxel, how many shells' interiors lie within
-        :data:`NEAR_REACH` voxels of it.
-    """
-    from scipy import ndimage
-
-    np.copyto(labels, VoxelGrid.FILLED, where=(labels == VoxelGrid.EMPTY) & interiors)
-    touching = ndimage.binary_dilation(labels == VoxelGrid.EMPTY, structure=ndimage.generate_binary_structure(3, 1))
-    inner = (labels == VoxelGrid.SURFACE) & (interiors | ((near >= 2) & ~touching))
-    np.copyto(labels, VoxelGrid.INNER_SURFACE, where=inner)
-    return labels
-
-
 def _shell_solids(corners: np.ndarray, face_shell: np.ndarray, open_shell: np.ndarray, shape: tuple,
                   mark, wind) -> tuple:
     """Each shell voxelized and filled on its own, in its own bounding box
@@ -331,10 +294,6 @@ def _shell_solids(corners: np.ndarray, face_shell: np.ndarray, open_shell: np.nd
 
 
 FILLS = ("auto", "flood", "winding")
-
-#: Two shells' interiors closer than this many voxels (through surface voxels
-#: only, away from the outside) touch: the surface between them is merged.
-NEAR_REACH = 2
 
 #: Voxels by which walls are thickened to find the voxels that the winding
 #: number must decide (see ``voxelize``): holes up to about twice this wide
