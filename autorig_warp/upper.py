@@ -31,6 +31,8 @@ has no tuned constant (:data:`BONE_OUTSIDE` is a voxel staircase).
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .errors import InputError
@@ -40,7 +42,8 @@ from .tree import _parents, tree_path
 from .types import Chains, Landmarks, Rig, SkeletonGraph, VoxelGrid
 
 __all__ = ["refine_upper", "shoulder_inside", "outside_share", "head_base", "section_areas", "BONE_OUTSIDE",
-           "NECK_REACH", "HEAD_REACH", "NECK_TUBE", "HEAD_JUMP", "HEAD_RISE"]
+           "NECK_REACH", "HEAD_REACH", "NECK_TUBE", "HEAD_JUMP", "HEAD_RISE", "elbow_step", "STEP_RATIO", "STEP_SIDE",
+           "STEP_WINDOW", "STEP_FROM", "STEP_TOP", "STEP_REACH"]
 
 #: The upper-arm bone (shoulder to elbow) may leave the solid for this share
 #: of its length (voxel staircases) and still count as inside.
@@ -60,14 +63,40 @@ NECK_TUBE = 1.5
 #: anny bodies and MaleBaseMesh, whose necks widen gradually into the jaw.
 HEAD_JUMP = 2.5
 HEAD_RISE = 0.02
+#: An arm whose thickness (the distance to the outside along its skeleton)
+#: changes by this factor across an elbow (means over :data:`STEP_SIDE` of
+#: the chain's length on either side) is made of rigid parts, and its elbow
+#: is at that step: 2.0 on RobotExpressive's arms (a thin upper arm into a
+#: forearm sleeve), at most 1.3 on the anny bodies, 1.4 on KayKitMannequin's
+#: and 1.1 on the other artist characters' (read on all of them: no
+#: character is held out for this threshold).
+STEP_RATIO = 1.6
+STEP_SIDE = 0.06
+#: The step is sought within this much (fraction of the chain's length) of
+#: the template's elbow.
+STEP_WINDOW = 0.2
+#: ... and never in the chain's first part (fraction of its length): a
+#: shoulder ball or pad narrowing into the upper arm is a step too
+#: (KayKitMannequin's, 1.7 at 0.14 of its arm; RobotExpressive's elbows are
+#: at 0.23-0.25, the anny bodies' at 0.37).
+STEP_FROM = 0.2
+#: The elbow is where the thicker part reaches this share of its thickness
+#: (its end nearest the step: the pivot inside the sleeve).
+STEP_TOP = 0.9
+#: The thickness is measured up to this fraction of the height (past an
+#: arm's radius, 2-3 % on the anny bodies).
+STEP_REACH = 0.04
 
 
 def _path(fit: dict, b: int) -> np.ndarray:
     """The skeleton path from the chest to point b continued to the limb's
-    tip, as the placement lays it (:meth:`autorig_warp.place._Fit.path`)."""
-    graph, solid, height = fit["graph"], fit["solid"], fit["height"]
-    pts = outward(graph.points[tree_path(graph, fit["chest"], b, parents=fit["parents"])] + 0.5)
-    return smooth(np.vstack([pts, extend_tip(pts, solid, height)]))
+    tip, as the placement lays it (:meth:`autorig_warp.place._Fit.path`);
+    made once per point."""
+    if b not in fit["paths"]:
+        graph = fit["graph"]
+        pts = outward(graph.points[tree_path(graph, fit["chest"], b, parents=fit["parents"])] + 0.5)
+        fit["paths"][b] = smooth(np.vstack([pts, extend_tip(pts, fit["solid"], fit["height"])]))
+    return fit["paths"][b]
 
 
 def _section(solid: np.ndarray, point: np.ndarray, half: int) -> tuple:
@@ -172,6 +201,107 @@ def shoulder_inside(solid: np.ndarray, path: np.ndarray, shoulder: np.ndarray, e
     return _nearest_on(path, shoulder)
 
 
+@lru_cache(maxsize=8)
+def _shells(reach: int) -> tuple:
+    """The voxel offsets within ``reach`` (a cube) in order of distance, and
+    their distances."""
+    offs = np.stack(np.meshgrid(*[np.arange(-reach, reach + 1)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+    dist = np.sqrt((offs ** 2).sum(axis=1))
+    order = np.argsort(dist, kind="stable")
+    return offs[order], dist[order]
+
+
+def _radius(solid: np.ndarray, height: float, pts: np.ndarray) -> np.ndarray:
+    """(k,) the Euclidean distance (voxels) from each point's voxel to the
+    nearest empty one (outside the grid counts as empty), sought within
+    :data:`STEP_REACH` of the height (farther counts as that far).
+
+    Euclidean, not the chamfer :func:`~autorig_warp.anatomy.thickness`: a
+    thin arm's 2-voxel radius must not round to the same value as 3. The
+    voxels about the points are read in order of distance, a few hundred
+    at a time, until each point has met an empty one: a distance transform
+    of the arm's box took 5-15 ms an arm."""
+    offs, dist = _shells(max(2, int(np.ceil(STEP_REACH * height))))
+    centre = np.floor(pts).astype(np.int64)
+    shape = np.array(solid.shape)
+    out = np.full(len(pts), float(dist[-1]))
+    todo = np.arange(len(pts))
+    for start in range(0, len(offs), 256):
+        idx = centre[todo][:, None, :] + offs[None, start:start + 256]
+        ok = np.all((idx >= 0) & (idx < shape), axis=2)
+        full = np.zeros(ok.shape, bool)
+        full[ok] = solid[tuple(idx[ok].T)]
+        hit = ~full.all(axis=1)
+        out[todo[hit]] = dist[start + np.argmin(full[hit], axis=1)]
+        todo = todo[~hit]
+        if len(todo) == 0:
+            break
+    return out
+
+
+def elbow_step(solid: np.ndarray, height: float, path: np.ndarray, fraction: float) -> int | None:
+    """Index of ``path`` (an arm's chain path from the shoulder joint to the
+    finger tips, grid coordinates) where its elbow is when the arm is made
+    of rigid parts of different thickness, or None (a human arm).
+
+    The thickness profile (:func:`_radius`, smoothed over 3 points) is
+    compared on either side of each point within :data:`STEP_WINDOW` of
+    ``fraction`` (the template's elbow); where the means over
+    :data:`STEP_SIDE` of the length differ the most, by :data:`STEP_RATIO`
+    or more, the elbow is at the thicker part's end nearest the step: the
+    first point from there where the profile reaches :data:`STEP_TOP` of
+    the way from the thin side's thickness to the thick side's.
+    :func:`~autorig_warp.anatomy.articulation` finds the dips and bends of
+    the same window; a step is neither."""
+    from scipy import ndimage
+
+    s = arc(path)
+    if len(path) < 5 or s[-1] == 0:
+        return None
+    w = STEP_SIDE * s[-1]
+    # the profile is only needed about the window
+    near = np.flatnonzero(np.abs(s / s[-1] - fraction) <= STEP_WINDOW + 2 * STEP_SIDE)
+    r = np.full(len(path), np.nan)
+    r[near] = ndimage.uniform_filter1d(_radius(solid, height, path[near]), 3, mode="nearest")
+    # mean thickness over w before and after each point of the window (sums along the profile)
+    win = np.flatnonzero((np.abs(s / s[-1] - fraction) <= STEP_WINDOW) & (s >= STEP_FROM * s[-1]))
+    c = np.concatenate([[0.0], np.cumsum(np.nan_to_num(r))])
+    lo, hi = np.searchsorted(s, s[win] - w, "left"), np.searchsorted(s, s[win] + w, "right")
+    n_l, n_r = win - lo, hi - win - 1
+    ok = (n_l >= 2) & (n_r >= 2) & np.isfinite(r[lo]) & np.isfinite(r[np.maximum(hi - 1, 0)])
+    if not ok.any():
+        return None
+    a = (c[win] - c[lo])[ok] / n_l[ok]
+    b = (c[hi] - c[win + 1])[ok] / n_r[ok]
+    q = np.maximum(a, b) / np.maximum(np.minimum(a, b), 1e-9)
+    j = int(np.argmax(q))
+    if q[j] < STEP_RATIO:
+        return None
+    at, a, b = int(win[ok][j]), float(a[j]), float(b[j])
+    level = min(a, b) + STEP_TOP * abs(b - a)
+    way = np.arange(at, len(path)) if b > a else np.arange(at, -1, -1)
+    reach = way[r[way] >= level]
+    return int(reach[0]) if len(reach) else None
+
+
+def _chain(rig: Rig, limb) -> list:
+    """upper, the twists and middle, end: the limb's joints in order."""
+    line = [limb.end]
+    while line[-1] != limb.upper:
+        line.append(int(rig.parents[line[-1]]))
+    return line[::-1]
+
+
+def _relay(pos: np.ndarray, tpos: np.ndarray, line: list) -> None:
+    """The joints strictly inside ``line`` onto the straight bone between
+    its ends, at their template arc-length fractions (in place)."""
+    if len(line) < 3:
+        return
+    s = arc(tpos[line])
+    f = s / s[-1] if s[-1] > 0 else np.linspace(0, 1, len(line))
+    pos[line[1:-1]] = pos[line[0]] + np.outer(f[1:-1], pos[line[-1]] - pos[line[0]])
+
+
 def _carry(points: np.ndarray, joints, a_old, b_old, a_new, b_new) -> None:
     """Move ``points[joints]`` by the similarity taking a_old -> b_old to
     a_new -> b_new (in place)."""
@@ -230,14 +360,29 @@ def _move_shoulders(fit: dict, chains: Chains, landmarks: Landmarks) -> None:
         if new is None:
             continue
         pos[limb.upper] = new
-        line = [limb.middle]
-        while line[-1] != limb.upper:
-            line.append(int(rig.parents[line[-1]]))
-        line = line[::-1]
-        if len(line) > 2:
-            s = arc(fit["tpos"][line])
-            f = s / s[-1] if s[-1] > 0 else np.linspace(0, 1, len(line))
-            pos[line[1:-1]] = new + np.outer(f[1:-1], pos[limb.middle] - new)
+        line = _chain(rig, limb)
+        _relay(pos, fit["tpos"], line[:line.index(limb.middle) + 1])
+
+
+def _move_elbows(fit: dict, chains: Chains, landmarks: Landmarks) -> None:
+    """Each elbow to the step between an arm's rigid parts
+    (:func:`elbow_step`), the twist joints on its two bones re-laid; the
+    hand stays."""
+    rig, pos, tpos = fit["rig"], fit["pos"], fit["tpos"]
+    for side, limb in (("l", chains.arm_l), ("r", chains.arm_r)):
+        path = _path(fit, landmarks.index[f"hand_{side}"])
+        path = path[int(np.argmin(np.linalg.norm(path - pos[limb.upper], axis=1))):]
+        line = _chain(rig, limb)
+        s = arc(tpos[line + [limb.tip]])
+        if s[-1] == 0:
+            continue
+        k = elbow_step(fit["solid"], fit["height"], path, s[line.index(limb.middle)] / s[-1])
+        if k is None:
+            continue
+        pos[limb.middle] = path[k]
+        m = line.index(limb.middle)
+        _relay(pos, tpos, line[:m + 1])
+        _relay(pos, tpos, line[m:])
 
 
 def refine_upper(fitted: Rig, template: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Landmarks,
@@ -276,7 +421,8 @@ def refine_upper(fitted: Rig, template: Rig, graph: SkeletonGraph, grid: VoxelGr
     chest = int(landmarks.index["chest"])
     fit = dict(rig=fitted, pos=to_grid(fitted.positions, grid), ends=to_grid(fitted.end_sites, grid),
                solid=grid.solid, height=float(height_voxels(grid)), tpos=template_points(template, chains),
-               graph=graph, chest=chest, parents=_parents(graph, chest))  # one walk of the tree for the three paths
+               graph=graph, chest=chest, parents=_parents(graph, chest), paths={})  # one walk of the tree, three paths
     _move_head(fit, chains, landmarks)
     _move_shoulders(fit, chains, landmarks)
+    _move_elbows(fit, chains, landmarks)
     return fitted.replace(positions=to_world(fit["pos"], grid), end_sites=to_world(fit["ends"], grid))

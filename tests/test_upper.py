@@ -118,3 +118,48 @@ def test_artist_figure_shoulders_and_head():
     err = evaluate_roles(result.rig_in_file_frame(), ar.load_rig(path), height=float(meta["height"]))
     assert err["head"] < 1.5
     assert err["shoulder_l"] < 4.0 and err["shoulder_r"] < 4.0
+
+
+def rigid_arm(upper_r: float, fore_r: float, joint: int = 40) -> tuple:
+    """An arm along +X at y = z = 20 of radius ``upper_r`` up to x =
+    ``joint`` and ``fore_r`` beyond (a robot's sleeve), and its path."""
+    solid = np.zeros((100, 40, 40), bool)
+    y, z = np.meshgrid(np.arange(40) + 0.5, np.arange(40) + 0.5, indexing="ij")
+    d = np.hypot(y - 20, z - 20)
+    solid[10:joint] = d <= upper_r
+    solid[joint:95] = d <= fore_r
+    path = np.column_stack([np.arange(10, 95) + 0.5, np.full(85, 20.5), np.full(85, 20.5)])
+    return solid, path
+
+
+def test_elbow_at_the_step_into_a_thicker_forearm():
+    from autorig_warp.upper import elbow_step
+
+    # a short upper arm: the template's elbow (0.38 of the chain) would be at x = 42.3
+    solid, path = rigid_arm(2.0, 5.0, joint=32)
+    k = elbow_step(solid, H, path, 0.38)
+    assert k is not None and 32 <= path[k, 0] <= 36  # just inside the sleeve
+    solid, path = rigid_arm(5.0, 2.0, joint=50)  # a thick upper arm into a thin forearm: the upper part's end
+    k = elbow_step(solid, H, path, 0.38)
+    assert k is not None and 46 <= path[k, 0] <= 50
+
+
+def test_elbow_of_an_even_arm_is_silent():
+    from autorig_warp.upper import elbow_step
+
+    solid, path = rigid_arm(4.0, 4.0)
+    assert elbow_step(solid, H, path, 0.38) is None
+    solid, path = rigid_arm(4.0, 5.0)  # a human's forearm a little thicker: no step
+    assert elbow_step(solid, H, path, 0.38) is None
+    assert elbow_step(solid, H, path[:4], 0.38) is None  # too short to read
+
+
+def test_radius_is_euclidean():
+    from autorig_warp.upper import _radius
+
+    solid, path = rigid_arm(3.0, 3.0)
+    r = _radius(solid, H, path[20:30])
+    empty = np.argwhere(~solid[30:40])  # brute force: the nearest empty voxel of the slab about the points
+    brute = np.linalg.norm(empty + [30, 0, 0] - np.floor(path[20:30])[:, None], axis=2).min(axis=1)
+    assert np.allclose(r, brute) and np.allclose(r, np.sqrt(8))  # a radius-3 disc: the corner (2, 2) away
+    assert _radius(np.ones((5, 5, 5), bool), H, np.array([[2.5, 2.5, 2.5]]))[0] == 3  # the grid's edge
