@@ -35,7 +35,8 @@ from .fit import _subtree as subtree
 from .io.roles import _NOT_ROLE, find_roles, name_words
 from .types import Chains, Limb, Rig, RigRoles
 
-__all__ = ["find_chains", "template_points", "joint_groups", "GROUPS", "LEAF_RATIO", "TOE_RATIO", "CROWN_ABOVE_SHOULDERS"]
+__all__ = ["find_chains", "template_points", "joint_groups", "GROUPS", "LEAF_RATIO", "TOE_RATIO", "TOE_SHORT",
+           "CROWN_ABOVE_SHOULDERS"]
 
 #: A leaf joint without an end site gets one along its parent's direction,
 #: this many times its parent bone's length (finger phalanges are about as
@@ -44,6 +45,14 @@ LEAF_RATIO = 1.0
 #: ... and a toe directly below the foot this many (the toe is shorter than
 #: the foot bone: 0.37 on the bundled template).
 TOE_RATIO = 0.4
+#: A toe's end site closer to the toe than this many times the foot bone
+#: does not reach the end of the toes (the mixamo, game-engine and anny
+#: templates: 0.37-0.50; the cmu_mb template's 0.13, 2 cm): it is moved out
+#: along its own direction to :data:`TOE_RATIO` times the foot bone. The
+#: placement stretches a foot from the ankle to its toe tip onto the body's
+#: foot, so a short tip had put the cmu_mb toe base 2.6 % of the height
+#: forward.
+TOE_SHORT = 0.25
 #: A head without an end site: its crown is this many times the hip-to-
 #: shoulder height above the shoulders (0.63 on the bundled template).
 CROWN_ABOVE_SHOULDERS = 0.63
@@ -224,7 +233,9 @@ def template_points(rig: Rig, chains: Chains | None = None) -> np.ndarray:
     without one).
 
     A made end site lies along the parent bone's direction, :data:`LEAF_RATIO`
-    times its length (:data:`TOE_RATIO` for a toe right below a foot); a head
+    times its length (:data:`TOE_RATIO` for a toe right below a foot); a toe's
+    end site shorter than :data:`TOE_SHORT` times the foot bone is moved out
+    along its direction to :data:`TOE_RATIO` times it; a head
     without an end site gets its crown :data:`CROWN_ABOVE_SHOULDERS` times the
     hip-to-shoulder height above the shoulder balls, along the neck's direction
     (even when the head has children: eyes and a jaw are not its top). The
@@ -254,6 +265,14 @@ def _made_points(rig: Rig, roles: RigRoles, shoulders: list, hips: list) -> np.n
             continue
         ratio = TOE_RATIO if p in feet else LEAF_RATIO
         pts[j + n] = pts[j] + ratio * (pts[j] - pts[p])
+    for j in range(n):  # a toe's end site short of the end of the toes
+        p = int(rig.parents[j])
+        if p not in feet or has_child[j] or not np.isfinite(pts[j + n]).all():
+            continue
+        foot, toe = float(np.linalg.norm(pts[j] - pts[p])), pts[j + n] - pts[j]
+        reach = float(np.linalg.norm(toe))
+        if 0 < reach < TOE_SHORT * foot:
+            pts[j + n] = pts[j] + toe * (TOE_RATIO * foot / reach)
     head = roles.head
     if not np.isfinite(pts[head + n]).all():
         y_s = float(np.mean(rig.positions[shoulders, 1]))

@@ -135,6 +135,29 @@ def test_leaf_joints_without_end_sites_get_one():
     assert np.isnan(pts[inner + n]).all()
 
 
+def test_a_toe_end_site_short_of_the_toes_is_moved_out():
+    from autorig_warp.chains import TOE_RATIO, TOE_SHORT
+
+    cmu, mixamo = rig_named("cmu_mb"), rig_named("mixamo")
+    for rig, short in ((cmu, True), (mixamo, False)):
+        n, pts = len(rig), template_points(rig)
+        for side in ("Left", "Right"):
+            prefix = "mixamorig:" if rig is mixamo else ""
+            toe, foot = rig.index(f"{prefix}{side}ToeBase"), rig.index(f"{prefix}{side}Foot")
+            bone = np.linalg.norm(rig.positions[toe] - rig.positions[foot])
+            given = rig.end_sites[toe] - rig.positions[toe]
+            made = pts[toe + n] - rig.positions[toe]
+            assert (np.linalg.norm(given) < TOE_SHORT * bone) == short
+            if short:  # along its own direction, TOE_RATIO times the foot bone
+                assert np.linalg.norm(made) == pytest.approx(TOE_RATIO * bone)
+                assert np.allclose(np.cross(made, given), 0, atol=1e-12) and made @ given > 0
+            else:
+                assert np.allclose(made, given)
+    # the rig's own end sites are not changed
+    assert np.isfinite(cmu.end_sites[cmu.index("LeftToeBase")]).all()
+    assert np.linalg.norm(cmu.end_sites[cmu.index("LeftToeBase")] - cmu.positions[cmu.index("LeftToeBase")]) < 0.03
+
+
 # --- path geometry ---------------------------------------------------------------------
 
 
