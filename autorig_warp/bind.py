@@ -36,7 +36,12 @@ Which choices are the paper's and which are ours:
   normal and the direction to the bone's nearest point (the normal term of
   bone glow, Wareham and Lasenby, AMDO 2008: a bone behind the surface owns
   it more than one beside it, as the torso under an A-pose arm belongs to
-  the spine, not to the arm's shoulder end); the paper's weight is raised to
+  the spine, not to the arm's shoulder end), and by
+  ``(0.7 / phi) ** span`` where the bone spans an angle ``phi`` under 0.7
+  radians from the vertex (bone glow integrates along the bone: a short bone
+  seen from afar, a neck seen from the chin, a clavicle from the chest,
+  reaches less far than its long neighbours; leaf bones, whose length is
+  ours, are left alone); the paper's weight is raised to
   ``power`` (2: sharper blends, as artists paint them); weights below
   ``prune`` of a vertex's largest are dropped before smoothing; the smoothing
   is a Laplacian over the mesh's edges, as many steps as spread weight over
@@ -67,12 +72,13 @@ DEFAULT_RESOLUTION = 150
 #: Options of the geodesic method: falloff ``alpha`` (the paper's), and ours:
 #: ``power`` on the paper's weight, relative cut ``prune``, Laplacian smoothing
 #: over ``smooth_length`` of the height in steps of ``smooth_step``,
-#: ``joint_penalty`` and ``facing`` (see the module docstring), and ``branches``: a joint's
+#: ``joint_penalty``, ``facing`` and ``span`` (see the module docstring), and ``branches``: a joint's
 #: bone runs to all its children ("all") or to the one that continues it
 #: ("main", Blender's one tail per bone; measured better on CesiumMan and
 #: KayKitMannequin, worse on RiggedFigure and MaleBaseMesh).
 GEODESIC_DEFAULTS = {"alpha": 0.5, "power": 2.0, "prune": 0.02, "smooth_length": 0.02, "smooth_step": 0.5,
-                     "joint_penalty": 3.0, "facing": 1.0, "branches": "all"}
+                     "joint_penalty": 3.0, "facing": 1.0, "span": 1.0,
+                     "branches": "all"}
 
 #: Maximum influences allowed per vertex.
 MAX_INFLUENCES = 8

@@ -20,7 +20,7 @@ from autorig_warp.bind import bind
 from autorig_warp.data import data_path
 from autorig_warp.errors import InputError
 from autorig_warp.io.skin import load_skin, save_skin
-from autorig_warp.kernels.skin import SLOTS
+from autorig_warp.kernels.skin import SLOTS, SPAN_ANGLE, SPAN_FLOOR
 from autorig_warp.pose import axis_angle, deform
 from autorig_warp.skin.geodesic import BAND, SEED_RADIUS, solid_distances
 from autorig_warp.types import Mesh, Pose, Rig, Skin, VoxelGrid
@@ -158,24 +158,29 @@ def test_joint_excess_kernel_matches_numpy():
     assert excess.max() > 1, "the bar's ends lie past the joint: some excess expected"
 
 
-def _facing_reference(points, normals, bones, seg_a, seg_b, seg_bone):
-    """Per (vertex, bone) entry: 1 + (1 - c) / 2 with c the cosine between the
-    inward normal and the direction to the bone's nearest segment point."""
+def _view_reference(points, normals, bones, seg_a, seg_b, seg_bone, child_end, facing=1.0, span=0.0):
+    """Per (vertex, bone) entry, on the bone's segment nearest the vertex:
+    (1 + facing (1 - c) / 2) (SPAN_ANGLE / clip(phi, SPAN_FLOOR, SPAN_ANGLE)) ** span, c the cosine
+    between the inward normal and the direction to the segment's nearest
+    point, phi the angle the segment spans (pi for a leaf's segment)."""
     ab = seg_b - seg_a
     out = np.ones(bones.shape)
     for v, p in enumerate(points):
         for k, j in enumerate(bones[v]):
             if j < 0:
                 continue
-            best, cos = np.inf, 1.0
+            best, cos, phi = np.inf, 1.0, np.pi
             for s in np.flatnonzero(seg_bone == j):
-                t = np.clip((p - seg_a[s]) @ ab[s] / max(ab[s] @ ab[s], 1e-300), 0, 1) if ab[s] @ ab[s] > 0 else 0.0
+                t = np.clip((p - seg_a[s]) @ ab[s] / (ab[s] @ ab[s]), 0, 1) if ab[s] @ ab[s] > 0 else 0.0
                 to = seg_a[s] + t * ab[s] - p
                 d = np.linalg.norm(to)
                 if d < best:
                     best = d
-                    cos = -(to @ normals[v]) / (d * np.linalg.norm(normals[v])) if d > 0 and np.linalg.norm(normals[v]) > 0 else 1.0
-            out[v, k] = 1 + (1 - cos) / 2
+                    n = np.linalg.norm(normals[v])
+                    cos = -(to @ normals[v]) / (d * n) if d > 0 and n > 0 else 1.0
+                    ea, eb = seg_a[s] - p, seg_b[s] - p
+                    phi = np.arctan2(np.linalg.norm(np.cross(ea, eb)), ea @ eb) if child_end[s] and d > 0 else np.pi
+            out[v, k] = (1 + facing * (1 - cos) / 2) * (SPAN_ANGLE / np.clip(phi, SPAN_FLOOR, SPAN_ANGLE)) ** span
     return out
 
 
@@ -195,7 +200,7 @@ def test_facing_kernel_matches_numpy():
     normals[::7] = 0.0
     segs = (a, b, o, *segment_flags(rig, weighted, b, o))
     faced, bone1, _ = vertex_distances(mesh.vertices, grid, sol, segments=segs, normals=normals, facing=1.0)
-    want = plain * _facing_reference(mesh.vertices, normals, bone0, a, b, o)
+    want = plain * _view_reference(mesh.vertices, normals, bone0, a, b, o, segs[3])
     for v in range(len(mesh.vertices)):
         got = dict(zip(bone1[v], faced[v]))
         for k in range(SLOTS):
@@ -207,6 +212,52 @@ def test_facing_kernel_matches_numpy():
     assert np.array_equal(same, plain), "facing 0 must change nothing"
     with pytest.raises(InputError, match="normals"):
         vertex_distances(mesh.vertices, grid, sol, segments=segs, facing=1.0)
+
+
+def _slab_three_bones():
+    """A slab 1 tall, 0.6 wide: a short bone (0.04) between two long ones."""
+    v, f = _box([-0.3, 0, -0.1], [0.3, 1, 0.1], 0.05)
+    rig = Rig(names=("lower", "mid", "upper"), parents=[-1, 0, 1],
+              positions=[[0, 0.05, 0], [0, 0.48, 0], [0, 0.52, 0]], end_sites=[[np.nan] * 3, [np.nan] * 3, [0, 0.95, 0]])
+    return Mesh(v, f, name="slab"), rig
+
+
+def test_span_kernel_matches_numpy():
+    """The span factor of the vertex kernel (with facing) against the numpy reference."""
+    from autorig_warp.skin.bones import bone_segments, segment_flags
+    from autorig_warp.skin.geodesic import vertex_distances
+    from autorig_warp.skin.method import vertex_normals
+
+    mesh, rig = _slab_three_bones()
+    grid = voxelize(mesh, 40)
+    weighted = np.ones(len(rig), bool)
+    a, b, o = bone_segments(rig, weighted, grid)
+    sol = solid_distances(grid, a, b, o)
+    plain, bone0, _ = vertex_distances(mesh.vertices, grid, sol)
+    segs = (a, b, o, *segment_flags(rig, weighted, b, o))
+    normals = vertex_normals(mesh)
+    got_d, got_b, _ = vertex_distances(mesh.vertices, grid, sol, segments=segs, normals=normals, facing=1.0, span=1.0)
+    factor = _view_reference(mesh.vertices, normals, bone0, a, b, o, segs[3], facing=1.0, span=1.0)
+    want = plain * factor
+    for v in range(len(mesh.vertices)):
+        got = dict(zip(got_b[v], got_d[v]))
+        for k in range(SLOTS):
+            if bone0[v, k] >= 0:
+                assert abs(got[bone0[v, k]] - want[v, k]) < 1e-4 * grid.pitch * 10, f"vertex {v}, bone {bone0[v, k]}"
+    assert factor[bone0 == 1].max() > 2, "the short bone seen from the slab's sides: a large factor expected"
+    assert np.allclose(factor[bone0 == 2], _view_reference(mesh.vertices, normals, bone0, a, b, o, segs[3])[bone0 == 2]), \
+        "the leaf bone's span is ours, not the rig's: no span factor"
+
+
+def test_short_bone_owns_less_of_a_thick_side():
+    """At the level of a short bone between two long ones, the slab's sides
+    (three times as far from the bones as the short bone is long) go less to
+    the short bone with the span factor than without."""
+    mesh, rig = _slab_three_bones()
+    side = (np.abs(np.abs(mesh.vertices[:, 0]) - 0.3) < 1e-9) & (np.abs(mesh.vertices[:, 1] - 0.5) < 0.05)
+    assert side.sum() >= 4
+    mid = [bind(mesh, rig, resolution=40, span=s).dense()[side, 1].mean() for s in (0.0, 1.0)]
+    assert mid[1] < 0.7 * mid[0], f"short bone's weight on the sides: {mid[0]:.3f} without, {mid[1]:.3f} with the span factor"
 
 
 def test_vertex_normals_point_outward():
@@ -351,6 +402,8 @@ def test_bad_input():
         bind(mesh, rig, facing=-1.0)
     with pytest.raises(InputError, match="facing must be"):
         bind(mesh, rig, facing=float("nan"))
+    with pytest.raises(InputError, match="span must be"):
+        bind(mesh, rig, span=-0.5)
     with pytest.raises(InputError, match="joints must name"):
         bind(mesh, rig, joints=["nope"])
     with pytest.raises(InputError, match="no faces"):

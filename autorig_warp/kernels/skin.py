@@ -103,22 +103,36 @@ def joint_excess(
     return best
 
 
+#: A bone spanning this angle (radians) or more, seen from a vertex, is not
+#: short from there (see :func:`bone_view`).
+SPAN_ANGLE = 0.7
+#: Spans below this count as this (a point-like bone: a bounded factor).
+SPAN_FLOOR = 0.05
+
+
 @wp.func
-def bone_facing(
+def bone_view(
     p: wp.vec3,
     n: wp.vec3,
     b: int,
     seg_a: wp.array(dtype=wp.vec3),
     seg_b: wp.array(dtype=wp.vec3),
+    seg_flags: wp.array(dtype=wp.vec2i),
     bone_first: wp.array(dtype=wp.int32),
-) -> float:
-    """Cosine between the inward normal ``-n`` at ``p`` and the direction from
-    ``p`` to the nearest point of bone ``b`` (its nearest segment); 1 where
-    ``n`` is zero or ``p`` lies on the bone. Bone glow's term (Wareham and
-    Lasenby 2008): a bone straight behind the surface lights it fully, one
-    off to its side (an arm beside the torso) less."""
+) -> wp.vec2:
+    """How bone ``b`` is seen from ``p`` (normal ``n``), on its segment
+    nearest ``p``: x, the cosine between the inward normal ``-n`` and the
+    direction to the segment's nearest point (1 where ``n`` is zero or ``p``
+    lies on the bone); y, the angle in radians the segment spans from ``p``
+    (pi for a leaf's segment, whose length is ours, not the rig's).
+
+    Both are bone glow's (Wareham and Lasenby 2008), whose weight is the
+    integral over the bone of cos / r^2: a bone straight behind the surface
+    lights it more than one beside it, a long bone more than a short one at
+    the same distance."""
     best = float(1.0e30)
     cosine = float(1.0)
+    span = float(3.14159265)
     for s in range(bone_first[b], bone_first[b + 1]):
         a = seg_a[s]
         ab = seg_b[s] - a
@@ -133,7 +147,12 @@ def bone_facing(
             cosine = 1.0
             if d > 0.0 and wp.length(n) > 0.0:
                 cosine = -wp.dot(to_bone, n) / (d * wp.length(n))
-    return cosine
+            span = 3.14159265
+            if seg_flags[s][0] != 0 and d > 0.0:
+                ea = a - p
+                eb = seg_b[s] - p
+                span = wp.atan2(wp.length(wp.cross(ea, eb)), wp.dot(ea, eb))
+    return wp.vec2(cosine, span)
 
 
 @wp.kernel
@@ -268,6 +287,7 @@ def vertex_lists(
     penalty: float,
     normals: wp.array(dtype=wp.vec3),
     facing: float,
+    span_power: float,
     out_dist: wp.array(dtype=vecsf),
     out_bone: wp.array(dtype=vecsi),
     out_found: wp.array(dtype=wp.int32),
@@ -283,10 +303,13 @@ def vertex_lists(
     each, whether its end is a child joint of the bone (x) and whether the
     bone has a parent that takes weight (y).
 
-    Last, with ``facing`` > 0, each entry is multiplied by
-    ``1 + facing * (1 - c) / 2``, ``c`` the :func:`bone_facing` cosine at the
-    vertex's (outward) normal ``normals[v]``: 1 for a bone straight behind
-    the surface, up to ``1 + facing`` for one in front of it."""
+    Last, with :func:`bone_view`'s cosine ``c`` (at the vertex's outward
+    normal ``normals[v]``) and span ``phi``, each entry is multiplied by
+    ``1 + facing * (1 - c) / 2`` (1 for a bone straight behind the surface,
+    up to ``1 + facing`` for one in front of it) and by
+    ``(SPAN_ANGLE / clamp(phi, SPAN_FLOOR, SPAN_ANGLE)) ** span_power`` (1
+    for a bone that spans SPAN_ANGLE or more from the vertex, more for a short
+    one seen from afar)."""
     v = wp.tid()
     p = points[v]
     ld = vecsf()
@@ -321,15 +344,19 @@ def vertex_lists(
                     if nb[s] < 0:
                         break
                     ld, lb, changed = list_insert(ld, lb, nb[s], nd[s] + off)
-    if penalty > 0.0 or facing > 0.0:
+    if penalty > 0.0 or facing > 0.0 or span_power > 0.0:
         n = normals[v]
         for s in range(wp.static(SLOTS)):
             if lb[s] >= 0:
                 if penalty > 0.0:
                     ld[s] = ld[s] + penalty * joint_excess(p, lb[s], seg_a, seg_b, seg_flags, bone_first)
-                if facing > 0.0:
-                    ld[s] = ld[s] * (1.0 + 0.5 * facing * (1.0 - bone_facing(p, n, lb[s], seg_a, seg_b, bone_first)))
-        # insertion sort: the penalty and the facing factor may reorder the entries
+                if facing > 0.0 or span_power > 0.0:
+                    view = bone_view(p, n, lb[s], seg_a, seg_b, seg_flags, bone_first)
+                    ld[s] = ld[s] * (1.0 + 0.5 * facing * (1.0 - view[0]))
+                    if span_power > 0.0:
+                        span = wp.clamp(view[1], wp.static(SPAN_FLOOR), wp.static(SPAN_ANGLE))
+                        ld[s] = ld[s] * wp.pow(wp.static(SPAN_ANGLE) / span, span_power)
+        # insertion sort: the penalty and the view factors may reorder the entries
         for s in range(1, wp.static(SLOTS)):
             d = ld[s]
             b = lb[s]

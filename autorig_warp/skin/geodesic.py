@@ -173,7 +173,7 @@ def solid_distances(grid: VoxelGrid, seg_a, seg_b, seg_bone, *, device="cpu", sw
 
 
 def vertex_distances(points, grid: VoxelGrid, solid: SolidDistances, *, segments=None, penalty: float = 0.0,
-                     normals=None, facing: float = 0.0, device="cpu") -> tuple:
+                     normals=None, facing: float = 0.0, span: float = 0.0, device="cpu") -> tuple:
     """Each point's nearest bones, read from the voxels around it.
 
     A bone's distance at a point is the smallest, over the (up to eight)
@@ -201,7 +201,12 @@ def vertex_distances(points, grid: VoxelGrid, solid: SolidDistances, *, segments
     facing : float, default 0
         Each distance (with its penalty) times ``1 + facing * (1 - c) / 2``,
         ``c`` the cosine between the inward normal and the direction to the
-        bone's nearest point (``kernels.skin.bone_facing``; after bone glow).
+        bone's nearest point (``kernels.skin.bone_view``; after bone glow).
+    span : float, default 0
+        Each distance also times ``(SPAN_ANGLE / phi) ** span`` where the
+        bone's nearest segment spans an angle ``phi`` below ``SPAN_ANGLE``
+        from the point (``kernels.skin.bone_view``): a short bone seen from
+        afar reaches less far (after bone glow's integral along the bone).
 
     Returns
     -------
@@ -222,7 +227,7 @@ def vertex_distances(points, grid: VoxelGrid, solid: SolidDistances, *, segments
     grid_points = to_grid(points)
     if facing > 0 and (normals is None or np.shape(normals) != (v, 3)):
         raise InputError(f"facing > 0 needs (v, 3) normals for the {v} points, got {None if normals is None else np.shape(normals)}")
-    if penalty > 0 or facing > 0:
+    if penalty > 0 or facing > 0 or span > 0:
         seg_a, seg_b, seg_bone, child_end, parent_start = segments
         order = np.argsort(seg_bone, kind="stable")
         bone_first = np.searchsorted(seg_bone[order], np.arange(int(seg_bone.max()) + 2)).astype(np.int32)
@@ -252,6 +257,7 @@ def vertex_distances(points, grid: VoxelGrid, solid: SolidDistances, *, segments
                 wp.array(np.zeros((v, 3), np.float32) if normals is None or facing <= 0 else np.asarray(normals, np.float32),
                          dtype=wp.vec3, device=device),
                 float(facing),
+                float(span),
             ],
             outputs=[out_d, out_b, found],
             device=device,

@@ -212,8 +212,9 @@ def bind_geodesic(mesh, rig, weighted, *, max_influences, grid=None, resolution=
     opts = {**GEODESIC_DEFAULTS, **options}
     if not 0.0 <= float(opts["alpha"]) <= 1.0:
         raise InputError(f"alpha must be in [0, 1], got {opts['alpha']!r}")
-    if not float(opts["facing"]) >= 0.0:
-        raise InputError(f"facing must be >= 0, got {opts['facing']!r}")
+    for key in ("facing", "span"):
+        if not float(opts[key]) >= 0.0:
+            raise InputError(f"{key} must be >= 0, got {opts[key]!r}")
     if grid is None:
         grid = voxelize(mesh, resolution, device=device)
     height = max(float(mesh.height), grid.pitch)
@@ -233,7 +234,8 @@ def bind_geodesic(mesh, rig, weighted, *, max_influences, grid=None, resolution=
     facing = float(opts["facing"])
     dist, bone, found = vertex_distances(mesh.vertices, grid, solid, device=device, penalty=float(opts["joint_penalty"]),
                                          segments=(seg_a[:n_real], seg_b[:n_real], joint_seg, *flags),
-                                         normals=vertex_normals(mesh) if facing > 0 else None, facing=facing)
+                                         normals=vertex_normals(mesh) if facing > 0 else None, facing=facing,
+                                         span=float(opts["span"]))
 
     w = falloff(dist, height, float(opts["alpha"])) ** float(opts["power"])
     # a weight far below the vertex's largest only blurs (ours)
