@@ -17,6 +17,7 @@ import numpy as np
 from .errors import InputError
 from .hands import (FINGERS, MAX_ASPECT, MIN_PERSISTENCE, SIXTH_TIP, HandFingers, finger_paths, hands_fingers,
                     order_digits)
+from .hand_grid import body_height
 from .paths import arc
 from .types import Mesh, Rig
 
@@ -177,7 +178,7 @@ def _find(mesh: Mesh, positions: np.ndarray, parents, todo: list, resolution: in
     arms = [(positions[hand], positions[hand] - positions[parents[hand]]) for _, hand, *_ in todo]
     if not arms:
         return []
-    height = float(mesh.height)
+    height = body_height(mesh)
     try:
         return hands_fingers(mesh, arms, height=height, resolution=resolution, factor=factor, device=device)
     except InputError:
