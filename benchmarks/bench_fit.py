@@ -87,10 +87,13 @@ def worker() -> int:
 
 
 class _Peer:
-    """A worker process (:func:`worker`) importing the package of ``root``."""
+    """A worker process (:func:`worker`) importing the package of ``root``;
+    ``threads``: numpy's BLAS threads in it (None: the environment's)."""
 
-    def __init__(self, root: Path):
+    def __init__(self, root: Path, threads=None):
         env = dict(os.environ, PYTHONPATH=str(root.resolve()))
+        if threads:
+            env.update({k: str(threads) for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")})
         self.root = root
         self.proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--worker"], env=env,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE,
@@ -111,10 +114,10 @@ class _Peer:
         self.proc.wait()
 
 
-def compare_peer(paths: list, peer: Path, resolution: int, repeats: int) -> int:
+def compare_peer(paths: list, peer: Path, resolution: int, repeats: int, threads=None) -> int:
     """This checkout's fit against ``peer``'s, interleaved (module notes)."""
     here = Path(__file__).resolve().parents[1]
-    workers = {"this": _Peer(here), "peer": _Peer(peer)}
+    workers = {"this": _Peer(here, threads), "peer": _Peer(peer, threads)}
     try:
         for name, w in workers.items():
             first = w.fit(paths[0], resolution)  # warm-up: kernels loaded, imports done
@@ -134,8 +137,9 @@ def compare_peer(paths: list, peer: Path, resolution: int, repeats: int) -> int:
     finally:
         for w in workers.values():
             w.close()
-    print(f"fit_rig(path, resolution={resolution}, skin=False where it binds) at R={resolution}, median of "
-          f"{repeats} interleaved warm runs per body; wall time of the call, s")
+    blas = f"{threads} BLAS thread(s)" if threads else "BLAS threads as the environment sets them"
+    print(f"fit_rig(path, resolution={resolution}, skin=False where it binds), median of {repeats} interleaved "
+          f"warm runs per body, {blas}; wall time of the call, s")
     print(f"{'body':28s} {'this':>8s} {'peer':>8s} {'ratio':>6s}")
     ratios, stage_runs = [], {"this": [], "peer": []}
     for name, r in runs.items():
@@ -164,6 +168,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--process-repeats", type=int, default=3)
     ap.add_argument("--peer", type=Path, help="another checkout (its repository root) to compare with")
+    ap.add_argument("--threads", type=int, help="with --peer: numpy's BLAS threads in both workers (OPENBLAS_NUM_THREADS "
+                    "...; on a busy machine OpenBLAS's idle threads spin, and a 27k-element dot product can take 30 ms)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.worker:
@@ -178,7 +184,7 @@ def main(argv=None) -> int:
     paths = (sorted(p for p in args.folder.glob("*.ply") if not p.name.startswith("template"))
              if args.folder else [data_path(b + ".ply") for b in BODIES])
     if args.peer:
-        return compare_peer([Path(p).resolve() for p in paths], args.peer, args.resolution, args.repeats)
+        return compare_peer([Path(p).resolve() for p in paths], args.peer, args.resolution, args.repeats, args.threads)
     print(f"fit_rig at R={args.resolution}: median of {args.repeats} warm runs per body after one warm-up; "
           f"{os.cpu_count()} cores, Warp {wp.config.version}, device cpu")
     ar.fit_rig(paths[0], resolution=args.resolution)  # warm-up
