@@ -154,7 +154,7 @@ def _volume_and_area(mesh) -> tuple:
     ``|u x w| / 2`` and the signed volume of its tetrahedron with the centre
     ``a . (b x c) / 6 = a . (u x w) / 6``, so one cross product serves both.
     Computed per coordinate on (3, n) rows: it runs before every fit, and
-    numpy's generic ``cross`` and a per-corner (n, 3) gather took ~4 ms of a
+    numpy's generic ``cross`` and a per-corner (n, 3) gather took ~5 ms of a
     body's ~0.4 s."""
     v = np.asarray(mesh.vertices, dtype=np.float64)
     faces = np.asarray(mesh.faces)
@@ -166,7 +166,9 @@ def _volume_and_area(mesh) -> tuple:
     wx, wy, wz = x[2] - x[0], y[2] - y[0], z[2] - z[0]
     cx, cy, cz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
     area = float(np.sqrt(cx * cx + cy * cy + cz * cz).sum()) / 2
-    volume = abs(float(x[0] @ cx + y[0] @ cy + z[0] @ cz)) / 6
+    # einsum, not @: a matrix product goes to the BLAS, whose threads, woken
+    # in a process that has run the stages, took 10-20 ms here on 2 busy cores
+    volume = abs(float(np.einsum("i,i->", x[0], cx) + np.einsum("i,i->", y[0], cy) + np.einsum("i,i->", z[0], cz))) / 6
     return volume, area
 
 
