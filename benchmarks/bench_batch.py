@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -95,6 +96,26 @@ def manifest_append_s(where: Path, rows: int = 300) -> float:
         for i in range(rows):
             m.append({**row, "i": i})
         return (time.perf_counter() - t) / rows
+
+
+def stale_scan_s(where: Path, counts=(1_000, 10_000)) -> dict:
+    """Seconds one folder's write spends looking for a killed run's leftovers
+    (:func:`autorig_warp.io.atomic.remove_stale` lists the batch folder, as
+    every ``write_fit_folder`` does) with ``count`` mesh folders already in it."""
+    from autorig_warp.io.atomic import remove_stale
+
+    out, made, times = where / "scan", 0, {}
+    out.mkdir()
+    for count in counts:
+        while made < count:
+            (out / f"mesh_{made:06d}").mkdir()
+            made += 1
+        t = time.perf_counter()
+        for _ in range(5):
+            remove_stale(out / "mesh_new")
+        times[count] = (time.perf_counter() - t) / 5
+    shutil.rmtree(out)
+    return times
 
 
 def scheduler_rate(client, window: int, tasks: int = 2000) -> float:
@@ -301,6 +322,11 @@ def main(argv=None) -> int:
         print(f"  {what:<46} {ratio:6.2f}x  (target >= {target:.2f}x: {'met' if ratio >= target else 'NOT met'}); "
               f"CPU per mesh {a['cpu_per_mesh']:.3f} s vs {b['cpu_per_mesh']:.3f} s")
     row_s = manifest_append_s(tmp)
+    scan = stale_scan_s(tmp)
+    print("each folder written lists the batch folder for a killed run's leftovers: "
+          + ", ".join(f"{s * 1e3:.2f} ms with {n:,} folders in it" for n, s in scan.items())
+          + f" (grows with the folder: ~{max(scan.values()) / max(scan) * 1e5 * 1e3:.0f} ms a mesh at 100,000, "
+          "not counted in the extrapolation below)")
     print(f"\noverheads: manifest row {row_s * 1e3:.3f} ms (append, fsync twice a second); "
           + (f"Dask scheduler, empty tasks: {rate_2:.0f}/s with 4 in flight as fit_many keeps on 2 workers "
              f"(round-trip bound), {rate:.0f}/s with 500 in flight as on a large cluster (scheduler, client "
