@@ -182,7 +182,7 @@ def _surface_samples(mesh: Mesh, count: int, seed: int) -> np.ndarray:
         faces = faces[rng.integers(0, len(faces), size=2 * count)]
     # the corners scaled before they are gathered: the same numbers, each
     # vertex once instead of once per triangle it is a corner of
-    tri = ((vertices - (lo + hi) / 2) / extent)[faces]
+    tri = np.take((vertices - (lo + hi) / 2) / extent, faces, axis=0)  # = [faces], faster
     # the cross product written out: np.cross's generality costs more than the arithmetic
     a, b = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
     cx, cy, cz = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2], a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]

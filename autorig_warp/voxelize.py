@@ -401,7 +401,7 @@ def voxelize(mesh: Mesh, resolution: int = 150, *, fill: str = "auto", device="c
 
     device = wp.get_device(device)
     corners = (mesh.vertices - spec.origin) / spec.pitch  # grid coordinates, a new array
-    tris_all = corners[mesh.faces]  # (m, 3, 3)
+    tris_all = np.take(corners, mesh.faces, axis=0)  # (m, 3, 3); = corners[mesh.faces], 5x faster
 
     def mark(tris_grid: np.ndarray, grid_shape: tuple):
         """Surface voxels (label 1) of triangles in grid coordinates, on a
