@@ -81,10 +81,11 @@ SEG_A = np.array([[3.51, 3.13, 6.17], [10.03, 4.17, 6.19], [4.12, 15.07, 6.11], 
 SEG_B = np.array([[10.03, 4.17, 6.19], [20.09, 4.21, 6.13], [4.19, 6.13, 6.09], [19.07, 10.11, 6.21]])
 
 
-def test_geodesic_matches_dijkstra():
+@pytest.mark.parametrize("band", [BAND, 4.0])
+def test_geodesic_matches_dijkstra(band):
     labels = _ell_grid()
     grid = VoxelGrid(labels, np.zeros(3), 1.0)
-    sol = solid_distances(grid, SEG_A, SEG_B, np.arange(4))
+    sol = solid_distances(grid, SEG_A, SEG_B, np.arange(4), band=band)
     coords, ref = _dijkstra_reference(labels, SEG_A, SEG_B)
     assert np.array_equal(sol.coords, coords)
     ours = np.full(ref.shape, np.inf)
@@ -100,8 +101,9 @@ def test_geodesic_matches_dijkstra():
     # band's edge a path may run through voxels that did not carry the bone)
     kept = np.isfinite(ours)
     assert np.all(ours[kept] >= ref[kept] - TOL)
-    assert np.all(kept[ref <= BAND * ref.min(axis=1, keepdims=True)]), "a bone within the band was dropped"
-    in_band = ref <= (BAND - 1) * ref.min(axis=1, keepdims=True)
+    assert np.all(kept[ref <= band * ref.min(axis=1, keepdims=True)]), "a bone within the band was dropped"
+    in_band = ref <= max(band - 1, 0.75 * band) * ref.min(axis=1, keepdims=True)
+    assert in_band.sum() > len(ref), "some second bones expected in the band"
     err = np.abs(ours[in_band] - ref[in_band]).max()
     assert err < TOL, f"in-band distances differ from Dijkstra by {err} voxels (tolerance {TOL})"
     assert sol.passes < 50

@@ -32,8 +32,11 @@ SEED_RADIUS = 0.5 * 3**0.5
 MAX_PASSES = 4096
 
 #: Bones farther than this many times a voxel's nearest bone distance (plus
-#: two voxels) are not carried (see ``relax_lists``).
-BAND = 4.0
+#: two voxels) are not carried (see ``relax_lists``). At twice the distance a
+#: bone's falloff weight is far under the prune cut: 2 gave the same weights
+#: as 4 on the benchmark's bodies and artist characters but RobotExpressive
+#: (mean 1.80 -> 1.77 % of the height) in two thirds of the relaxation time.
+BAND = 2.0
 
 
 class SolidDistances(NamedTuple):
@@ -80,7 +83,8 @@ def _seed_candidates(index_map: np.ndarray, seg_a, seg_b) -> np.ndarray:
     return np.unique(rows[rows >= 0]).astype(np.int32)
 
 
-def solid_distances(grid: VoxelGrid, seg_a, seg_b, seg_bone, *, device="cpu", sweep: str = "auto") -> SolidDistances:
+def solid_distances(grid: VoxelGrid, seg_a, seg_b, seg_bone, *, device="cpu", sweep: str = "auto",
+                    band: float = BAND) -> SolidDistances:
     """Distance from bone segments to every solid voxel, through the solid.
 
     Parameters
@@ -95,6 +99,9 @@ def solid_distances(grid: VoxelGrid, seg_a, seg_b, seg_bone, *, device="cpu", sw
     sweep : {"auto", "gauss-seidel", "jacobi"}
         In-place sweeps (right only where threads run in order: the CPU) or
         two buffers (any device); "auto" picks by the device.
+    band : float, default BAND
+        Bones farther than ``band`` times a voxel's nearest (plus two voxels)
+        are not carried.
 
     Returns
     -------
@@ -160,7 +167,7 @@ def solid_distances(grid: VoxelGrid, seg_a, seg_b, seg_bone, *, device="cpu", sw
         wp.launch(
             kernels.relax_lists,
             dim=n,
-            inputs=[w_coords, w_map, src_d, src_b, passes % 2, passes + 1, float(BAND)],
+            inputs=[w_coords, w_map, src_d, src_b, passes % 2, passes + 1, float(band)],
             outputs=[out_d, out_b, stamp, changed],
             device=device,
         )
