@@ -301,6 +301,14 @@ FILLS = ("auto", "flood", "winding")
 WINDING_SEAL = 3
 
 
+def _per_triangle(device) -> bool:
+    """Whether the surface is marked by one thread per triangle, all of its
+    columns (:func:`~autorig_warp.kernels.voxel.mark_surface_serial`): on the
+    CPU, where threads run in turn, this saves counting, scanning and
+    searching the work items that keep a GPU's threads even."""
+    return bool(device.is_cpu)
+
+
 def _thicken(mask: np.ndarray, voxels: int) -> np.ndarray:
     from scipy import ndimage
 
@@ -410,6 +418,10 @@ def voxelize(mesh: Mesh, resolution: int = 150, *, fill: str = "auto", device="c
         shape_i = wp.vec3i(*grid_shape)
         tol = wp.float64(SURFACE_TOL)
         tris = wp.array(tris_grid, dtype=wp.vec3d, device=device)
+        if _per_triangle(device):
+            out = wp.zeros(grid_shape, dtype=wp.uint8, device=device)
+            wp.launch(kernels.mark_surface_serial, dim=n, inputs=[tris, shape_i, tol], outputs=[out], device=device)
+            return out
         counts = wp.empty(n, dtype=wp.int64, device=device)
         wp.launch(kernels.count_items, dim=n, inputs=[tris, shape_i, tol], outputs=[counts], device=device)
         ends = wp.empty(n, dtype=wp.int64, device=device)

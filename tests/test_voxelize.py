@@ -730,3 +730,18 @@ def test_fill_of_a_body_surface_as_by_labelling(body):
 
     surface = (body[2].labels == VoxelGrid.SURFACE).astype(np.uint8)
     assert np.array_equal(fill_interior(surface.copy()), _fill_by_labelling(surface))
+
+
+@pytest.mark.parametrize("res", [40, 150])
+def test_one_thread_per_triangle_marks_what_the_work_items_mark(res, monkeypatch):
+    # the CPU marks each triangle's columns in one thread (mark_surface_serial);
+    # the work-item launches (a GPU's path) must give the same grid
+    from autorig_warp.io.mesh import load_mesh
+
+    mod = importlib.import_module("autorig_warp.voxelize")
+    real = data_path().parent / "real"
+    meshes = [load_mesh(data_path("dev08_male_avg_A.ply"))] + [load_mesh(p) for p in sorted(real.glob("*.ply"))]
+    serial = [mod.voxelize(m, res).labels for m in meshes]
+    monkeypatch.setattr(mod, "_per_triangle", lambda device: False)
+    for m, grid in zip(meshes, serial):
+        assert np.array_equal(mod.voxelize(m, res).labels, grid), m.name

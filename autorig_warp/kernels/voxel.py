@@ -190,42 +190,22 @@ def count_items(
     out_counts[t] = count
 
 
-@wp.kernel
-def mark_surface(
-    tris: wp.array2d(dtype=wp.vec3d),
-    ends: wp.array(dtype=wp.int64),
+@wp.func
+def mark_columns(
+    v0: wp.vec3d,
+    v1: wp.vec3d,
+    v2: wp.vec3d,
+    item: wp.int64,
+    per_item: int,
     shape: wp.vec3i,
     tol: wp.float64,
     out_labels: wp.array3d(dtype=wp.uint8),
 ):
-    """One thread per work item (up to ``COLUMNS_PER_ITEM`` columns of one
-    triangle): label 1 on every voxel of those columns whose box, grown by
-    ``tol``, the triangle meets.
-
-    ``ends`` is the inclusive scan of :func:`count_items`; the triangle of a
-    thread is the first one whose end is > the thread id (a triangle with no
-    item has the same end as the one before it and is never chosen).
-    Several threads may write 1 to the same voxel: the race is benign, every
-    writer stores the same value.
-    """
-    tid = wp.int64(wp.tid())
-    lo_t = int(0)
-    hi_t = ends.shape[0] - 1
-    while lo_t < hi_t:
-        mid = (lo_t + hi_t) // 2
-        if ends[mid] > tid:
-            hi_t = mid
-        else:
-            lo_t = mid + 1
-    t = lo_t
-    start = wp.int64(0)
-    if t > 0:
-        start = ends[t - 1]
-    item = tid - start
-
-    v0 = tris[t, 0]
-    v1 = tris[t, 1]
-    v2 = tris[t, 2]
+    """Label 1 on the voxels of columns ``item * per_item`` up to (not
+    including) ``(item + 1) * per_item`` of one triangle's box (its columns
+    along its dominant normal axis) whose box, grown by ``tol``, the
+    triangle meets (the work of :func:`mark_surface` and
+    :func:`mark_surface_serial`)."""
     lo = tri_lo(v0, v1, v2, tol)
     hi = tri_hi(v0, v1, v2, tol, shape)
     n = wp.cross(v1 - v0, v2 - v1)
@@ -235,8 +215,8 @@ def mark_surface(
     # a triangle has at most (1024 + 2)^2 columns: int32 is enough from here
     width_a = hi[a] - lo[a] + 1
     columns = width_a * (hi[b] - lo[b] + 1)
-    first = int(item) * COLUMNS_PER_ITEM
-    last = wp.min(first + COLUMNS_PER_ITEM, columns)
+    first = int(item) * per_item
+    last = wp.min(first + per_item, columns)
 
     # The range along d of each column is where the triangle's plane crosses
     # the column's footprint (grown by tol). The plane through v0 holds the
@@ -291,6 +271,66 @@ def mark_surface(
             )
             if tri_box_overlap(v0 - c, v1 - c, v2 - c, half):
                 out_labels[idx[0], idx[1], idx[2]] = wp.uint8(1)
+
+
+
+
+@wp.kernel
+def mark_surface(
+    tris: wp.array2d(dtype=wp.vec3d),
+    ends: wp.array(dtype=wp.int64),
+    shape: wp.vec3i,
+    tol: wp.float64,
+    out_labels: wp.array3d(dtype=wp.uint8),
+):
+    """One thread per work item (up to ``COLUMNS_PER_ITEM`` columns of one
+    triangle): label 1 on every voxel of those columns whose box, grown by
+    ``tol``, the triangle meets.
+
+    ``ends`` is the inclusive scan of :func:`count_items`; the triangle of a
+    thread is the first one whose end is > the thread id (a triangle with no
+    item has the same end as the one before it and is never chosen).
+    Several threads may write 1 to the same voxel: the race is benign, every
+    writer stores the same value.
+    """
+    tid = wp.int64(wp.tid())
+    lo_t = int(0)
+    hi_t = ends.shape[0] - 1
+    while lo_t < hi_t:
+        mid = (lo_t + hi_t) // 2
+        if ends[mid] > tid:
+            hi_t = mid
+        else:
+            lo_t = mid + 1
+    t = lo_t
+    start = wp.int64(0)
+    if t > 0:
+        start = ends[t - 1]
+    item = tid - start
+
+    mark_columns(tris[t, 0], tris[t, 1], tris[t, 2], item, COLUMNS_PER_ITEM, shape, tol, out_labels)
+
+
+@wp.kernel
+def mark_surface_serial(
+    tris: wp.array2d(dtype=wp.vec3d),
+    shape: wp.vec3i,
+    tol: wp.float64,
+    out_labels: wp.array3d(dtype=wp.uint8),
+):
+    """:func:`mark_surface` for the CPU, one thread per triangle doing all its
+    columns: where threads run one after another, splitting a large triangle
+    gains nothing, and there is no count, scan and search of the work items.
+    The same voxels are marked (a voxel is marked when some triangle meets
+    it; the order only decides which test finds it first)."""
+    t = wp.tid()
+    v0 = tris[t, 0]
+    v1 = tris[t, 1]
+    v2 = tris[t, 2]
+    lo = tri_lo(v0, v1, v2, tol)
+    hi = tri_hi(v0, v1, v2, tol, shape)
+    if hi[0] >= lo[0] and hi[1] >= lo[1] and hi[2] >= lo[2]:  # as count_items: no item for an empty box
+        mark_columns(v0, v1, v2, wp.int64(0), 1 << 30, shape, tol, out_labels)
 
 
 @wp.kernel
