@@ -15,6 +15,10 @@ them, re-laying what hangs off them:
   outside the solid; inside on every anny body), the prior is wrong for
   this body and the joint goes onto the arm's skeleton, which runs in the
   middle of the arm's root.
+* :func:`_centre_shoulders`: the two shoulders (and clavicles) either side
+  of the spine joint they hang from, which is centred on the body; the
+  skeleton's chest point, from which the template's offsets are taken, can
+  be a voxel or two to one side.
 * :func:`head_base`: where the head sits on its neck abruptly (a toon's or
   a robot's head overhanging a thin neck tube), the head joint goes to the
   head's lowest cross-section: the artists put it there, at the top of the
@@ -71,6 +75,7 @@ HEAD_RISE = 0.02
 #: and 1.1 on the other artist characters' (read on all of them: no
 #: character is held out for this threshold).
 STEP_RATIO = 1.6
+RECENTRE = 2
 STEP_SIDE = 0.06
 #: The step is sought within this much (fraction of the chain's length) of
 #: the template's elbow.
@@ -348,6 +353,23 @@ def _move_head(fit: dict, chains: Chains, landmarks: Landmarks) -> None:
             pos[neck[1:]] = pos[neck[0]] + np.outer(f[1:-1], new - pos[neck[0]])
 
 
+def _centre_shoulders(pos: np.ndarray, chains: Chains) -> None:
+    """The shoulder joints and clavicles of both arms moved across (X), as
+    one, so that the shoulders lie either side of the spine joint they
+    leave from.
+
+    The placement puts each shoulder ball at the template's offset from the
+    skeleton's chest point, which thinning can leave a voxel or two to one
+    side of the body's middle (anny dev00 and dev04-06 by 1.5-2 voxels at
+    R=150); the spine joints are centred on their cross-sections
+    (:func:`~autorig_warp.anatomy.centre_across`), and an artist's or the
+    anny rig's shoulders are symmetric about the spine."""
+    arms = (chains.arm_l, chains.arm_r)
+    shift = pos[chains.branch, 0] - 0.5 * (pos[arms[0].upper, 0] + pos[arms[1].upper, 0])
+    for limb in arms:
+        pos[[limb.upper, *limb.base], 0] += shift
+
+
 def _move_shoulders(fit: dict, chains: Chains, landmarks: Landmarks) -> None:
     """Each shoulder joint where its upper-arm bone lies inside the body
     (:func:`shoulder_inside`); the twist joints on the upper arm back onto
@@ -409,9 +431,11 @@ def refine_upper(fitted: Rig, template: Rig, graph: SkeletonGraph, grid: VoxelGr
     Returns
     -------
     Rig
-        The same rig with each upper-arm bone inside the body, the
-        head joint at the head's base where it sits abruptly on the neck,
-        and the joints that hang off them re-laid; every other joint as given.
+        The same rig with the shoulders symmetric about the spine, each
+        upper-arm bone inside the body, an arm of rigid parts bent at its
+        step (:func:`elbow_step`), the head joint at the head's base where
+        it sits abruptly on the neck, and the joints that hang off them
+        re-laid; every other joint as given.
     """
     from .chains import find_chains, template_points
 
@@ -423,6 +447,7 @@ def refine_upper(fitted: Rig, template: Rig, graph: SkeletonGraph, grid: VoxelGr
                solid=grid.solid, height=float(height_voxels(grid)), tpos=template_points(template, chains),
                graph=graph, chest=chest, parents=_parents(graph, chest), paths={})  # one walk of the tree, three paths
     _move_head(fit, chains, landmarks)
+    _centre_shoulders(fit["pos"], chains)
     _move_shoulders(fit, chains, landmarks)
     _move_elbows(fit, chains, landmarks)
     return fitted.replace(positions=to_world(fit["pos"], grid), end_sites=to_world(fit["ends"], grid))

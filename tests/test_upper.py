@@ -90,22 +90,28 @@ def test_outside_share():
     assert outside_share(solid, np.array([20.5, 39.0, 20.5]), np.array([50.5, 39.0, 20.5])) == 1
 
 
-def test_anny_body_unchanged():
-    """On a human body both readings are silent: the pass returns the placement."""
+def test_anny_body_only_centres_the_shoulders():
+    """On a human body the head and elbow readings are silent and the
+    upper-arm bones are inside: the pass only moves the shoulders and
+    clavicles across, as one, to be symmetric about the spine."""
     from autorig_warp.chains import find_chains
-    from autorig_warp.pipeline import default_template
     from autorig_warp.place import place_joints
     from autorig_warp.upper import refine_upper
 
     result = ar.fit_rig(data_path("dev08_male_avg_A.ply"), skin=False, fingers=False)
     template = result.template
-    chains = find_chains(template)
-    placed = place_joints(template, result.graph, result.grid, result.landmarks, chains)
-    again = refine_upper(placed, template, result.graph, result.grid, result.landmarks, chains)
-    assert np.allclose(again.positions, placed.positions)
-    body = ~np.isin(np.arange(len(template)), chains.arm_l.digits + chains.arm_r.digits)  # fingers: their own pass
-    assert np.allclose(result.rig.positions[body], placed.positions[body])
-    assert default_template().names == template.names
+    c = find_chains(template)
+    placed = place_joints(template, result.graph, result.grid, result.landmarks, c)
+    again = refine_upper(placed, template, result.graph, result.grid, result.landmarks, c)
+    assert np.allclose(again.positions, result.rig.positions)  # the pipeline runs this pass
+    moved = [j for limb in (c.arm_l, c.arm_r) for j in (*limb.base, limb.upper, *limb.between)]
+    rest = ~np.isin(np.arange(len(template)), moved)
+    assert np.allclose(again.positions[rest], placed.positions[rest])
+    d = again.positions - placed.positions
+    base = [j for limb in (c.arm_l, c.arm_r) for j in (*limb.base, limb.upper)]
+    assert np.allclose(d[base, 1:], 0) and np.allclose(d[base, 0], d[base[0], 0])  # across, all by one shift
+    mid = 0.5 * (again.positions[c.arm_l.upper, 0] + again.positions[c.arm_r.upper, 0])
+    assert abs(mid - again.positions[c.branch, 0]) < 1e-9
 
 
 def test_artist_figure_shoulders_and_head():
