@@ -121,3 +121,21 @@ def test_pelvis_ignores_knees_that_touch():
     solid[22:39, 22:26, 17:24] = True  # a bridge between the knees
     shape = pelvis_shape(solid, H, _leg_path(legs[0]), _leg_path(legs[1]))
     assert shape is not None and shape.crotch == 45
+
+
+# --- on the bundled artist characters (autorig_warp/data/real) --------------------------
+
+@pytest.mark.parametrize("name, height", [("RiggedFigure", 1.44992), ("MaleBaseMesh", 1.944589)])
+def test_artists_feet_and_hips_follow_the_shape(name, height):
+    import autorig_warp as ar
+    from autorig_warp.data import data_path
+    from autorig_warp.evaluate import evaluate_roles
+
+    real = data_path().parent / "real"
+    result = ar.fit_rig(real / f"{name}.ply", fingers=False, skin=False)
+    err = evaluate_roles(result.rig_in_file_frame(), ar.load_rig(real / f"{name}.json"), height=height)
+    # measured: feet 1.2 / 0.6 % (by the template's bone lengths 2.8-3.0 / 1.4-2.1), hips 3.2 / 3.3 %
+    # (RiggedFigure's 6.4-6.6 at the skeleton junction's offset)
+    for side in "lr":
+        assert err[f"foot_{side}"] < 1.6, err
+        assert err[f"hip_{side}"] < 3.8, err
