@@ -211,9 +211,9 @@ def _lay_limb(fit: _Fit, limb, path: np.ndarray, end: tuple | None = None) -> No
     points j - 1 and j), the chain is laid in two parts, up to the end joint
     and on from it to the tip."""
     chain = _limb_chain(fit, limb)
-    if end is not None:
+    e = chain.index(limb.end)
+    if end is not None and arc(fit.tpos[chain[e:]])[-1] > 0:  # a tip beyond the end joint to lay on to
         j, q = end
-        e = chain.index(limb.end)
         _lay_limb_part(fit, limb, np.vstack([path[:j], q]), chain[:e + 1])
         fit.lay(np.vstack([q, path[j:]]), chain[e:])
         return
@@ -238,7 +238,7 @@ def _place_leg(fit: _Fit, limb, leg: np.ndarray, thigh, p_t, p_f) -> float:
     the pelvis junction); returns the depth offset the pelvis takes from it.
 
     The hip ball is at the template's offset from the pelvis point, across
-    at the centre of the thigh (``thigh``, X and Z, from
+    (X) at the centre of the thigh (``thigh``, its X and Z, from
     :func:`~autorig_warp.pelvis.pelvis_shape`; None: the offset's); the
     ankle where the shape shows it (:func:`~autorig_warp.anatomy.ankle`),
     else by the template's fractions with the rest of the leg."""
