@@ -45,10 +45,16 @@ from .paths import arc, extend_tip, height_voxels, outward, rotation, smooth, to
 from .tree import _parents, tree_path
 from .types import Chains, Landmarks, Rig, SkeletonGraph, VoxelGrid
 
-__all__ = ["refine_upper", "shoulder_inside", "outside_share", "head_base", "section_areas", "BONE_OUTSIDE",
-           "NECK_REACH", "HEAD_REACH", "NECK_TUBE", "HEAD_JUMP", "HEAD_RISE", "elbow_step", "STEP_RATIO", "STEP_SIDE",
+__all__ = ["refine_upper", "girdle_turn", "GIRDLE_SHARE", "shoulder_inside", "outside_share", "head_base", "section_areas", "BONE_OUTSIDE",
+           "NECK_REACH", "HEAD_REACH", "NECK_TUBE", "HEAD_JUMP", "HEAD_RISE", "NECK_DEPTH", "elbow_step", "STEP_RATIO", "STEP_SIDE",
            "STEP_WINDOW", "STEP_FROM", "STEP_TOP", "STEP_REACH"]
 
+#: The share of an arm's turn down (or up) from the template's pose that the
+#: shoulder girdle takes: the scapulohumeral rhythm, 2 : 1 between the
+#: shoulder ball and the girdle (Inman, Saunders and Abbott 1944). Anny's
+#: A-pose bodies and the A-pose artist characters have their shoulder joints
+#: 1.5-4 voxels lower than the template's T-pose offset puts them.
+GIRDLE_SHARE = 1 / 3
 #: The upper-arm bone (shoulder to elbow) may leave the solid for this share
 #: of its length (voxel staircases) and still count as inside.
 BONE_OUTSIDE = 0.02
@@ -67,6 +73,9 @@ NECK_TUBE = 1.5
 #: anny bodies and MaleBaseMesh, whose necks widen gradually into the jaw.
 HEAD_JUMP = 2.5
 HEAD_RISE = 0.02
+#: The head joint's depth is the median depth of the neck's skeleton over
+#: this fraction of the height below it.
+NECK_DEPTH = 0.03
 #: An arm whose thickness (the distance to the outside along its skeleton)
 #: changes by this factor across an elbow (means over :data:`STEP_SIDE` of
 #: the chain's length on either side) is made of rigid parts, and its elbow
@@ -321,22 +330,28 @@ def _carry(points: np.ndarray, joints, a_old, b_old, a_new, b_new) -> None:
 
 
 def _move_head(fit: dict, chains: Chains, landmarks: Landmarks) -> None:
-    """The head joint to the head's base where it sits on the neck abruptly;
-    its neck joints re-laid below it, what hangs off it carried along."""
+    """The head joint to the head's base where it sits on the neck abruptly,
+    and at the neck's depth; its neck joints re-laid below it, what hangs
+    off it carried along."""
     rig, pos, ends, solid, height = fit["rig"], fit["pos"], fit["ends"], fit["solid"], fit["height"]
-    idx = landmarks.index
-    neck_up = _path(fit, idx["head"])
+    neck_up = _path(fit, landmarks.index["head"])
     head = chains.head
-    # the placed head joint is at the neck's narrowest point
-    k = int(np.argmin(np.linalg.norm(neck_up - pos[head], axis=1)))
-    b = head_base(solid, height, neck_up, k)
-    if b is None:
-        return
-    # in the middle of the head's base across, at the neck's depth (the
-    # centroid's depth follows a face that juts forward: CesiumMan's 2 % off)
-    _, centroid = _section(solid, neck_up[b], int(np.ceil(0.2 * height)))
-    new = np.array([centroid[0], neck_up[b, 1], neck_up[b, 2]])
     old = pos[head].copy()
+    # the placed head joint is at the neck's narrowest point
+    k = int(np.argmin(np.linalg.norm(neck_up - old, axis=1)))
+    b = head_base(solid, height, neck_up, k)
+    new = old.copy()
+    if b is not None:  # in the middle of the head's base across
+        _, centroid = _section(solid, neck_up[b], int(np.ceil(0.2 * height)))
+        new[:2] = centroid[0], neck_up[b, 1]
+    # the skeleton wanders forward where it enters the head (a loop cut in
+    # the face: the narrowest point can fall there, up to 2.5 voxels in front
+    # of the anny rig's head joint); the joint keeps the neck's own depth
+    neck = neck_up[(neck_up[:, 1] < new[1]) & (neck_up[:, 1] >= new[1] - NECK_DEPTH * height)]
+    if len(neck):
+        new[2] = float(np.median(neck[:, 2]))
+    if np.allclose(new, old):
+        return
     n = len(rig)
     tip = ends[chains.head_tip - n] if chains.head_tip >= n else pos[chains.head_tip]
     below = [int(j) for j in _subtree(rig, head) if j != head and j != chains.head_tip]
@@ -344,13 +359,11 @@ def _move_head(fit: dict, chains: Chains, landmarks: Landmarks) -> None:
     _carry(ends, [j for j in _subtree(rig, head) if j + n != chains.head_tip], old, tip, new, tip)
     pos[head] = new
     # neck joints after the first keep their template fractions between it and the head
-    neck = list(chains.neck)
-    if len(neck) >= 2:
-        t = fit["tpos"][neck + [head]]
-        s = arc(t)
+    joints = list(chains.neck)
+    if len(joints) >= 2:
+        s = arc(fit["tpos"][joints + [head]])
         if s[-1] > 0:
-            f = s / s[-1]
-            pos[neck[1:]] = pos[neck[0]] + np.outer(f[1:-1], new - pos[neck[0]])
+            pos[joints[1:]] = pos[joints[0]] + np.outer((s / s[-1])[1:-1], new - pos[joints[0]])
 
 
 def _centre_shoulders(pos: np.ndarray, chains: Chains) -> None:
@@ -370,18 +383,44 @@ def _centre_shoulders(pos: np.ndarray, chains: Chains) -> None:
         pos[[limb.upper, *limb.base], 0] += shift
 
 
+def girdle_turn(shoulder: np.ndarray, elbow: np.ndarray, t_shoulder: np.ndarray, t_elbow: np.ndarray) -> float:
+    """The angle (radians, positive down) the shoulder girdle turns by in
+    the frontal plane: :data:`GIRDLE_SHARE` of how much lower the fitted
+    upper arm points (shoulder -> elbow, below the horizontal, in X-Y) than
+    the template's."""
+    def below(a, b):
+        d = b - a
+        return float(np.arctan2(-d[1], abs(d[0])))
+
+    return GIRDLE_SHARE * (below(shoulder, elbow) - below(t_shoulder, t_elbow))
+
+
+def _turn_girdle(pos: np.ndarray, tpos: np.ndarray, chains: Chains, limb) -> None:
+    """The shoulder joint and the clavicle joints after the first turned
+    down about the first (the sternoclavicular end) in the frontal plane by
+    :func:`girdle_turn` (in place): the template's offsets hold for its own
+    arm pose."""
+    pivot = pos[limb.base[0]] if limb.base else pos[chains.branch]
+    turn = girdle_turn(pos[limb.upper], pos[limb.middle], tpos[limb.upper], tpos[limb.middle])
+    for j in (*limb.base[1:], limb.upper):
+        v = pos[j, :2] - pivot[:2]
+        side = 1.0 if v[0] >= 0 else -1.0
+        r, angle = float(np.hypot(*v)), float(np.arctan2(v[1], abs(v[0]))) - turn
+        pos[j, :2] = pivot[:2] + [side * r * np.cos(angle), r * np.sin(angle)]
+
+
 def _move_shoulders(fit: dict, chains: Chains, landmarks: Landmarks) -> None:
-    """Each shoulder joint where its upper-arm bone lies inside the body
+    """Each shoulder girdle turned with its arm's pose (:func:`girdle_turn`),
+    then each shoulder joint where its upper-arm bone lies inside the body
     (:func:`shoulder_inside`); the twist joints on the upper arm back onto
     the bone at their template fractions."""
     rig, pos, solid, height = fit["rig"], fit["pos"], fit["solid"], fit["height"]
     idx = landmarks.index
     for side, limb in (("l", chains.arm_l), ("r", chains.arm_r)):
-        path = _path(fit, idx[f"hand_{side}"])
-        new = shoulder_inside(solid, path, pos[limb.upper], pos[limb.middle])
-        if new is None:
-            continue
-        pos[limb.upper] = new
+        _turn_girdle(pos, fit["tpos"], chains, limb)
+        new = shoulder_inside(solid, _path(fit, idx[f"hand_{side}"]), pos[limb.upper], pos[limb.middle])
+        if new is not None:
+            pos[limb.upper] = new
         line = _chain(rig, limb)
         _relay(pos, fit["tpos"], line[:line.index(limb.middle) + 1])
 

@@ -90,10 +90,13 @@ def test_outside_share():
     assert outside_share(solid, np.array([20.5, 39.0, 20.5]), np.array([50.5, 39.0, 20.5])) == 1
 
 
-def test_anny_body_only_centres_the_shoulders():
-    """On a human body the head and elbow readings are silent and the
-    upper-arm bones are inside: the pass only moves the shoulders and
-    clavicles across, as one, to be symmetric about the spine."""
+def test_anny_body_shoulders_and_head_depth_only():
+    """On a human body the head-base and elbow readings are silent and the
+    upper-arm bones are inside: the pass only moves the clavicles across,
+    as one, to be symmetric about the spine, turns the shoulders down about
+    them with the A pose's arms, and moves the head joint in depth (what
+    hangs off the head goes with it)."""
+    from autorig_warp.fit import _subtree
     from autorig_warp.chains import find_chains
     from autorig_warp.place import place_joints
     from autorig_warp.upper import refine_upper
@@ -105,13 +108,19 @@ def test_anny_body_only_centres_the_shoulders():
     again = refine_upper(placed, template, result.graph, result.grid, result.landmarks, c)
     assert np.allclose(again.positions, result.rig.positions)  # the pipeline runs this pass
     moved = [j for limb in (c.arm_l, c.arm_r) for j in (*limb.base, limb.upper, *limb.between)]
+    moved += [int(j) for j in _subtree(template, c.head)]
+    assert np.allclose(again.positions[c.head, :2], placed.positions[c.head, :2])
     rest = ~np.isin(np.arange(len(template)), moved)
     assert np.allclose(again.positions[rest], placed.positions[rest])
     d = again.positions - placed.positions
-    base = [j for limb in (c.arm_l, c.arm_r) for j in (*limb.base, limb.upper)]
-    assert np.allclose(d[base, 1:], 0) and np.allclose(d[base, 0], d[base[0], 0])  # across, all by one shift
-    mid = 0.5 * (again.positions[c.arm_l.upper, 0] + again.positions[c.arm_r.upper, 0])
-    assert abs(mid - again.positions[c.branch, 0]) < 1e-9
+    for limb in (c.arm_l, c.arm_r):
+        # the clavicle across with the other side's; the shoulder turned down about it (an A pose), depth kept
+        pivot = limb.base[0]
+        assert np.allclose(d[limb.upper, 2], 0) and d[limb.upper, 1] < 0
+        r = [np.linalg.norm((p.positions[limb.upper] - p.positions[pivot])[:2]) for p in (placed, again)]
+        assert abs(r[0] - r[1]) < 1e-9
+    clav = [c.arm_l.base[0], c.arm_r.base[0]]
+    assert np.allclose(d[clav, 1:], 0) and abs(d[clav[0], 0] - d[clav[1], 0]) < 1e-12  # across, one shift
 
 
 def test_artist_figure_shoulders_and_head():
@@ -169,3 +178,17 @@ def test_radius_is_euclidean():
     brute = np.linalg.norm(empty + [30, 0, 0] - np.floor(path[20:30])[:, None], axis=2).min(axis=1)
     assert np.allclose(r, brute) and np.allclose(r, np.sqrt(8))  # a radius-3 disc: the corner (2, 2) away
     assert _radius(np.ones((5, 5, 5), bool), H, np.array([[2.5, 2.5, 2.5]]))[0] == 3  # the grid's edge
+
+
+def test_girdle_turns_a_third_of_the_arm():
+    from autorig_warp.upper import GIRDLE_SHARE, girdle_turn
+
+    t_s, t_e = np.array([10.0, 50, 0]), np.array([30.0, 50, 0])  # the template's arm, horizontal
+    down = np.array([10.0, 50, 0]) + 20 * np.array([np.cos(np.pi / 4), -np.sin(np.pi / 4), 0])
+    assert np.isclose(girdle_turn(t_s, down, t_s, t_e), GIRDLE_SHARE * np.pi / 4)
+    assert np.isclose(GIRDLE_SHARE, 1 / 3)
+    assert girdle_turn(t_s, t_e, t_s, t_e) == 0
+    left = np.array([-10.0, 50, 0]), np.array([-30.0, 50, 0])  # the other side: the same, mirrored
+    assert girdle_turn(*left, t_s, t_e) == 0
+    up = np.array([10.0, 50, 0]) + 20 * np.array([np.cos(np.pi / 6), np.sin(np.pi / 6), 0])
+    assert girdle_turn(t_s, up, t_s, t_e) < 0
