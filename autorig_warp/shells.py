@@ -19,12 +19,19 @@ __all__ = ["mesh_shells", "merge_shells", "NEAR_REACH"]
 NEAR_REACH = 2
 
 
+# the last mesh asked about and its answer: the voxelization asks, and the
+# fit's detach_props may ask again about the same (immutable) record
+_LAST: tuple = (None, None)
+
+
 def mesh_shells(mesh: Mesh) -> tuple:
     """How many separate shells a mesh has, and how many open (boundary) edges.
 
     Vertices at the same position are welded first (to 1e-9 of the mesh's
     extent), so a mesh whose triangles do not share vertices, or that repeats
-    them, counts as the surface it draws.
+    them, counts as the surface it draws. The answer for the last mesh asked
+    about is kept (a :class:`~autorig_warp.types.Mesh` cannot change), so
+    asking twice costs nothing; its arrays are read-only.
 
     Returns
     -------
@@ -37,6 +44,21 @@ def mesh_shells(mesh: Mesh) -> tuple:
     open_shell : (shells,) bool
         Whether each shell has open edges.
     """
+    import weakref
+
+    global _LAST
+    ref, kept = _LAST
+    if ref is not None and ref() is mesh:
+        return kept
+    found = _count_shells(mesh)
+    for array in found[2:]:
+        array.setflags(write=False)
+    _LAST = (weakref.ref(mesh), found)
+    return found
+
+
+def _count_shells(mesh: Mesh) -> tuple:
+    """:func:`mesh_shells`, computed."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 

@@ -662,9 +662,19 @@ def _shells_welding(mesh):
     real = mod._closed_and_connected
     mod._closed_and_connected = lambda faces, n: False
     try:
-        return mod.mesh_shells(mesh)
+        return mod._count_shells(mesh)  # not the kept answer of the last mesh
     finally:
         mod._closed_and_connected = real
+
+
+def test_shells_answer_kept_for_the_same_mesh_only():
+    from autorig_warp.voxelize import mesh_shells
+
+    box = exact_box([0, 0, 0], [1, 2, 1])
+    first = mesh_shells(box)
+    assert mesh_shells(box) is first and not first[2].flags.writeable
+    other = Mesh(np.vstack([box.vertices, box.vertices + 5]), np.vstack([box.faces, box.faces + len(box.vertices)]))
+    assert mesh_shells(other)[0] == 2 and mesh_shells(box)[0] == 1
 
 
 def _same_shells(a, b):
