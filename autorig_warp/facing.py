@@ -46,6 +46,7 @@ import numpy as np
 
 from .errors import InputError
 from .types import Mesh, VoxelGrid
+from .voxelize import corners_of
 
 __all__ = ["Facing", "detect_front", "face_forward", "DIRECTIONS", "LOW_CONFIDENCE", "FULL_MARGIN", "DISAGREE_CAP",
            "STANCE_CONFLICT_CAP"]
@@ -172,7 +173,7 @@ def _surface_samples(mesh: Mesh, count: int, seed: int) -> np.ndarray:
     uniformly first: each triangle is then as likely as its area on average,
     and the areas of the other triangles need not be computed."""
     vertices = mesh.vertices
-    lo, hi = np.minimum.reduce(vertices), np.maximum.reduce(vertices)
+    lo, hi = corners_of(vertices)
     extent = float(np.max(hi - lo))
     if not (np.isfinite(extent) and extent > 0):
         raise InputError(f"{mesh.name}: the mesh has no extent ({extent!r}); nothing to measure the facing on")

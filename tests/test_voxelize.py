@@ -755,3 +755,17 @@ def test_one_thread_per_triangle_marks_what_the_work_items_mark(res, monkeypatch
     monkeypatch.setattr(mod, "_per_triangle", lambda device: False)
     for m, grid in zip(meshes, serial):
         assert np.array_equal(mod.voxelize(m, res).labels, grid), m.name
+
+
+def test_corners_column_by_column_as_across_rows():
+    from autorig_warp.voxelize import corners_of
+
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 7, 1000):
+        pts = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-5, 5, size=3)
+        mask = rng.random(n) < 0.6
+        mask[0] = True
+        for m in (None, mask, np.ones(n, bool)):
+            rows = pts if m is None else pts[m]
+            lo, hi = corners_of(pts, m)
+            assert np.array_equal(lo, rows.min(axis=0)) and np.array_equal(hi, rows.max(axis=0))

@@ -19,6 +19,7 @@ from ..errors import InputError
 from ..types import Mesh
 from .atomic import existing_file
 from .gltf import _label, check_finite, read_gltf, read_materials
+from ..voxelize import corners_of
 
 __all__ = ["load_mesh", "mesh_from_arrays", "SUFFIXES", "UP_AXES"]
 
@@ -149,16 +150,17 @@ def _build(vertices, faces, rot: np.ndarray, *, up, label: str, name: str, attrs
     canonical = verts if np.array_equal(rot, np.eye(3)) else verts @ rot.T
     mask = np.zeros(len(canonical), bool)
     mask[tri.ravel()] = True  # a mask, not np.unique: no sort of every index
-    used = canonical[mask]
     attrs = dict(attrs or {})
     if attrs.get("normals") is not None:
         attrs["normals"] = np.asarray(attrs["normals"], np.float64) @ rot.T
-    extent = used.max(axis=0) - used.min(axis=0)
-    scale = float(np.abs(used).max())
+    lo, hi = corners_of(canonical, mask)
+    extent = hi - lo
+    scale = float(max(np.abs(lo).max(), np.abs(hi).max()))  # = np.abs(used).max()
     # relative to the coordinates' magnitude, so float noise on a flat mesh far
     # from the origin still counts as flat
     tiny = 1e-12 * max(scale, 1e-300)
     if extent.max() <= tiny:
+        used = canonical[mask]
         raise InputError(f"{label}: zero extent: all {len(used)} used vertices coincide at {used[0].tolist()}")
     if extent[1] <= tiny:
         raise InputError(
