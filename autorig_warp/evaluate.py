@@ -482,7 +482,9 @@ def role_positions(rig: Rig) -> dict:
     Shoulders, elbows, hips and knees are the chains' upper and middle
     joints (:func:`~autorig_warp.chains.find_chains`), so twist segments do
     not stand in for them; a rig whose chains do not resolve takes the
-    joints one and two above the hands and feet."""
+    joints named like an upper arm and forearm (thigh and shin) on that
+    side, and failing those the joints one and two above the hands and feet
+    (a foot parented to an IK or floor joint has no knee above it)."""
     from .chains import find_chains
     from .errors import FitError
     from .io.roles import find_roles
@@ -499,6 +501,10 @@ def role_positions(rig: Rig) -> dict:
                 lb = getattr(chains, f"{limb}_{side}")
                 out[f"{mid}_{side}"], out[f"{top}_{side}"] = rig.positions[lb.middle], rig.positions[lb.upper]
                 continue
+            named = _named_limb(rig, side, ("upper_arm", "forearm") if limb == "arm" else ("thigh", "shin"))
+            if len(named) == 2:
+                out[f"{top}_{side}"], out[f"{mid}_{side}"] = rig.positions[named[0]], rig.positions[named[1]]
+                continue
             j = int(rig.parents[getattr(roles, f"{end}_{side}")])
             if j >= 0:
                 out[f"{mid}_{side}"] = rig.positions[j]
@@ -506,6 +512,27 @@ def role_positions(rig: Rig) -> dict:
                 if k >= 0:
                     out[f"{top}_{side}"] = rig.positions[k]
     return out
+
+
+def _named_limb(rig: Rig, side: str, kinds: tuple) -> list:
+    """The first joint (in rig order, nearest the root) of each of ``kinds``
+    on ``side``, by name (:func:`~autorig_warp.chains._kind`); fewer when a
+    kind has no joint, or when the lower one is not below the upper."""
+    from .chains import _kind
+    from .io.roles import name_words
+
+    found = {}
+    for j, name in enumerate(rig.names):
+        kind = _kind(name)
+        if kind in kinds and kind not in found and name_words(name)[0] == side:
+            found[kind] = j
+    if len(found) < len(kinds):
+        return []
+    upper, lower = (found[k] for k in kinds)
+    k = int(rig.parents[lower])
+    while k >= 0 and k != upper:
+        k = int(rig.parents[k])
+    return [upper, lower] if k == upper else []
 
 
 def evaluate_roles(fitted, truth, *, height: float) -> dict:

@@ -299,3 +299,30 @@ def test_role_positions_skip_twist_segments():
         assert np.allclose(pos[f"shoulder_{side}"], rig.positions[rig.index(f"upperarm01.{s}")])
         assert np.allclose(pos[f"knee_{side}"], rig.positions[rig.index(f"lowerleg01.{s}")])
         assert np.allclose(pos[f"hip_{side}"], rig.positions[rig.index(f"upperleg01.{s}")])
+
+
+def test_role_positions_of_a_foot_on_an_ik_joint():
+    # a robot-like rig: each foot hangs from a floor joint (IK), not from its shin; the knee and
+    # hip are its shin and thigh by name, not the floor joint above the foot
+    from autorig_warp.evaluate import role_positions
+
+    names = ["Bone", "Body", "Hips", "Torso", "Head", "UpperArm.L", "LowerArm.L", "Hand.L",
+             "UpperArm.R", "LowerArm.R", "Hand.R", "UpperLeg.L", "LowerLeg.L", "UpperLeg.R", "LowerLeg.R",
+             "Foot.L", "Foot.R"]
+    parent = {"Bone": None, "Body": "Bone", "Hips": "Body", "Torso": "Hips", "Head": "Torso",
+              "UpperArm.L": "Torso", "LowerArm.L": "UpperArm.L", "Hand.L": "LowerArm.L",
+              "UpperArm.R": "Torso", "LowerArm.R": "UpperArm.R", "Hand.R": "LowerArm.R",
+              "UpperLeg.L": "Body", "LowerLeg.L": "UpperLeg.L", "UpperLeg.R": "Body", "LowerLeg.R": "UpperLeg.R",
+              "Foot.L": "Bone", "Foot.R": "Bone"}
+    x = {"L": 1.0, "R": -1.0}
+    pos = {"Bone": (0, 0, 0), "Body": (0, 9, 0), "Hips": (0, 10, 0), "Torso": (0, 13, 0), "Head": (0, 16, 0)}
+    for s in "LR":
+        pos.update({f"UpperArm.{s}": (2 * x[s], 14, 0), f"LowerArm.{s}": (5 * x[s], 14, 0), f"Hand.{s}": (8 * x[s], 14, 0),
+                    f"UpperLeg.{s}": (x[s], 9, 0), f"LowerLeg.{s}": (x[s], 5, 0), f"Foot.{s}": (x[s], 1, 0)})
+    rig = Rig(names=names, parents=np.array([-1 if parent[n] is None else names.index(parent[n]) for n in names]),
+              positions=np.array([pos[n] for n in names], float), units="m")
+    got = role_positions(rig)
+    for side, s in (("l", "L"), ("r", "R")):
+        assert np.allclose(got[f"knee_{side}"], pos[f"LowerLeg.{s}"])
+        assert np.allclose(got[f"hip_{side}"], pos[f"UpperLeg.{s}"])
+        assert np.allclose(got[f"elbow_{side}"], pos[f"LowerArm.{s}"])
