@@ -90,8 +90,9 @@ def smoothing_iterations(mesh: Mesh, adjacency, length: float, step: float, most
     """
     if length <= 0 or adjacency.nnz == 0:
         return 0
-    coo = adjacency.tocoo()
-    edge = float(np.median(np.linalg.norm(mesh.vertices[coo.row] - mesh.vertices[coo.col], axis=1)))
+    row = np.repeat(np.arange(adjacency.shape[0]), np.diff(adjacency.indptr))
+    upper = row < adjacency.indices  # each edge once
+    edge = float(np.median(np.linalg.norm(mesh.vertices[row[upper]] - mesh.vertices[adjacency.indices[upper]], axis=1)))
     if edge <= 0:
         return 0
     return int(min(most, SMOOTH_WORK // max(len(mesh.vertices), 1), round((length / edge) ** 2 / step)))
@@ -102,15 +103,18 @@ def smooth_weights(dense: np.ndarray, adjacency, iterations: int, step: float) -
     the paper smooths too): ``w <- (1 - step) w + step * mean(neighbours' w)``,
     one sparse product per step. Isolated vertices keep theirs. Rows stay
     normalised if they were."""
-    from scipy.sparse import diags
+    from scipy.sparse import csr_matrix
 
     if iterations <= 0:
         return dense
-    degree = np.asarray(adjacency.sum(axis=1)).ravel()
+    n = adjacency.shape[0]
+    degree = np.diff(adjacency.indptr)  # the adjacency's entries are all 1
     has = degree > 0
-    inv = np.where(has, step / np.maximum(degree, 1), 0.0)
-    keep = np.where(has, 1.0 - step, 1.0)
-    operator = (diags(keep) + diags(inv) @ adjacency).astype(np.float32).tocsr()
+    row = np.repeat(np.arange(n), degree)
+    # one operator: (1 - step) on the diagonal, step / degree to each neighbour
+    data = np.concatenate([np.where(has, step / np.maximum(degree, 1), 0.0)[row], np.where(has, 1.0 - step, 1.0)])
+    operator = csr_matrix((data.astype(np.float32), (np.concatenate([row, np.arange(n)]),
+                                                     np.concatenate([adjacency.indices, np.arange(n)]))), shape=(n, n))
     out = np.ascontiguousarray(dense, dtype=np.float32)
     for _ in range(int(iterations)):
         out = operator @ out
@@ -237,16 +241,12 @@ def bind_geodesic(mesh, rig, weighted, *, max_influences, grid=None, resolution=
                                          normals=vertex_normals(mesh) if facing > 0 else None, facing=facing,
                                          span=float(opts["span"]))
 
-    w = falloff(dist, height, float(opts["alpha"])) ** float(opts["power"])
-    # a weight far below the vertex's largest only blurs (ours)
-    w[w < float(opts["prune"]) * w.max(axis=1, keepdims=True)] = 0.0
-    dense = np.zeros((len(mesh.vertices), len(rig)), np.float32)
-    rows = np.repeat(np.arange(len(mesh.vertices)), bone.shape[1])
-    ok = bone.ravel() >= 0
-    np.add.at(dense, (rows[ok], bone.ravel()[ok]), w.ravel()[ok])
-    total = dense.sum(axis=1, keepdims=True)
-    missing = ~(total[:, 0] > 0)
-    dense = np.divide(dense, total, out=np.zeros_like(dense), where=total > 0)
+    dense, columns, missing = _dense_weights(dist, bone, height, float(opts["alpha"]), float(opts["power"]),
+                                             float(opts["prune"]))
+    if missing.any():  # fill_missing may hand a vertex to any joint: all columns
+        full = np.zeros((len(dense), len(rig)), np.float32)
+        full[:, columns] = dense
+        dense, columns = full, np.arange(len(rig))
 
     adjacency = vertex_adjacency(mesh)
 
@@ -260,4 +260,38 @@ def bind_geodesic(mesh, rig, weighted, *, max_influences, grid=None, resolution=
     dense = fill_missing(dense, missing, mesh, adjacency, seg_dist)
     step = float(opts["smooth_step"])
     dense = smooth_weights(dense, adjacency, smoothing_iterations(mesh, adjacency, float(opts["smooth_length"]) * height, step), step)
-    return _top_k(dense, max_influences)
+    index, weight = _top_k(dense, max_influences)
+    return np.where(weight > 0, columns[index], 0).astype(np.int32), weight
+
+
+def _dense_weights(dist, bone, height: float, alpha: float, power: float, prune: float) -> tuple:
+    """Each vertex's weights from its bone list: the falloff raised to
+    ``power``, entries under ``prune`` of the vertex's largest dropped (ours:
+    they only blur), rows normalised.
+
+    Parameters
+    ----------
+    dist, bone : (v, s) float, int
+        From :func:`~autorig_warp.skin.geodesic.vertex_distances` (distinct
+        bones per row, -1 and inf in empty slots).
+
+    Returns
+    -------
+    dense : (v, c) float32
+        Rows summing to 1, zero rows where a vertex got no weight.
+    columns : (c,) int
+        The joint of each column: the joints that got weight somewhere (a
+        dense matrix over all the rig's joints would be mostly zero columns
+        to smooth and sort).
+    missing : (v,) bool
+        Vertices without weight.
+    """
+    w = falloff(dist, height, alpha) ** power
+    w[w < prune * w.max(axis=1, keepdims=True)] = 0.0
+    total = w.sum(axis=1)
+    missing = ~(total > 0)
+    r, k = np.nonzero((bone >= 0) & (w > 0))
+    columns = np.unique(bone[r, k])
+    dense = np.zeros((len(w), len(columns)), np.float32)
+    dense[r, np.searchsorted(columns, bone[r, k])] = w[r, k] / total[r]  # one entry per bone in a row: no sums
+    return dense, columns, missing
