@@ -53,7 +53,10 @@ __all__ = ["refine_upper", "girdle_turn", "GIRDLE_SHARE", "shoulder_inside", "ou
 #: shoulder girdle takes: the scapulohumeral rhythm, 2 : 1 between the
 #: shoulder ball and the girdle (Inman, Saunders and Abbott 1944). Anny's
 #: A-pose bodies and the A-pose artist characters have their shoulder joints
-#: 1.5-4 voxels lower than the template's T-pose offset puts them.
+#: 1.5-4 voxels lower than the template's T-pose offset puts them. A body
+#: posed by skinning with its clavicles kept still (the posed dev set's
+#: armsDown60 and armsUp60) has its shoulders where its rest pose had them:
+#: there the turn costs its upper arms 0.3-2.4 % of the height.
 GIRDLE_SHARE = 1 / 3
 #: The upper-arm bone (shoulder to elbow) may leave the solid for this share
 #: of its length (voxel staircases) and still count as inside.
@@ -386,11 +389,11 @@ def _centre_shoulders(pos: np.ndarray, chains: Chains) -> None:
 def girdle_turn(shoulder: np.ndarray, elbow: np.ndarray, t_shoulder: np.ndarray, t_elbow: np.ndarray) -> float:
     """The angle (radians, positive down) the shoulder girdle turns by in
     the frontal plane: :data:`GIRDLE_SHARE` of how much lower the fitted
-    upper arm points (shoulder -> elbow, below the horizontal, in X-Y) than
-    the template's."""
+    upper arm points (shoulder -> elbow, its angle below the horizontal
+    plane: an arm swung forward keeps its elevation) than the template's."""
     def below(a, b):
         d = b - a
-        return float(np.arctan2(-d[1], abs(d[0])))
+        return float(np.arctan2(-d[1], np.hypot(d[0], d[2])))
 
     return GIRDLE_SHARE * (below(shoulder, elbow) - below(t_shoulder, t_elbow))
 
