@@ -36,11 +36,12 @@ exactly as the body is, and the fingers are read off the hand's skeleton:
    others are ordered across the palm from the thumb's side: index, middle,
    ring, pinky.
 
-Cost: about 27 ms of CPU time for both hands at ``factor=3`` on the anny
-bodies (:func:`hands_fingers`, the two hands' grids thinned in one call),
-against about 80 ms for the fit without it; the
-voxelization (:mod:`autorig_warp.hand_grid`), the thinning and the graph are
-three quarters of it (``benchmarks/bench_fingers.py``).
+Cost: about 20 ms for both hands at ``factor=3`` on the anny bodies
+(:func:`hands_fingers`, the two hands' grids thinned in one call; median
+over the ten dev bodies, ``benchmarks/bench_fit.py --peer``), a quarter of
+the fit without binding; the crops, their voxelization
+(:mod:`autorig_warp.hand_grid`), the thinning and the graph are two thirds
+of it.
 
 Laying a rig's finger joints along the paths found here is
 :mod:`autorig_warp.fingers`.
