@@ -274,6 +274,22 @@ def relax_lists(
         wp.atomic_add(out_changed, 0, 1)
 
 
+@wp.func
+def sort_list(ld: vecsf, lb: vecsi):
+    """The list ``(ld, lb)`` sorted by distance (insertion sort: SLOTS is small)."""
+    for s in range(1, wp.static(SLOTS)):
+        d = ld[s]
+        b = lb[s]
+        j = s
+        while j > 0 and ld[j - 1] > d:
+            ld[j] = ld[j - 1]
+            lb[j] = lb[j - 1]
+            j -= 1
+        ld[j] = d
+        lb[j] = b
+    return ld, lb
+
+
 @wp.kernel
 def vertex_lists(
     points: wp.array(dtype=wp.vec3),
@@ -356,17 +372,8 @@ def vertex_lists(
                     if span_power > 0.0:
                         span = wp.clamp(view[1], wp.static(SPAN_FLOOR), wp.static(SPAN_ANGLE))
                         ld[s] = ld[s] * wp.pow(wp.static(SPAN_ANGLE) / span, span_power)
-        # insertion sort: the penalty and the view factors may reorder the entries
-        for s in range(1, wp.static(SLOTS)):
-            d = ld[s]
-            b = lb[s]
-            j = s
-            while j > 0 and ld[j - 1] > d:
-                ld[j] = ld[j - 1]
-                lb[j] = lb[j - 1]
-                j -= 1
-            ld[j] = d
-            lb[j] = b
+        # the penalty and the view factors may reorder the entries
+        ld, lb = sort_list(ld, lb)
     out_dist[v] = ld
     out_bone[v] = lb
     out_found[v] = found

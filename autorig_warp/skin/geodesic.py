@@ -83,6 +83,39 @@ def _seed_candidates(index_map: np.ndarray, seg_a, seg_b) -> np.ndarray:
     return np.unique(rows[rows >= 0]).astype(np.int32)
 
 
+def _seed_lists(grid: VoxelGrid, w_coords, index_map, seg_a, seg_b, seg_bone, device) -> tuple:
+    """The voxels' lists before relaxation (the seeds' bones at their exact
+    distance, others empty) and their stamps (0 for seeds, -1 for empty
+    lists: nothing to pass on yet), as Warp arrays on ``device``."""
+    import warp as wp
+
+    from ..kernels import skin as kernels
+
+    n = len(w_coords)
+    to_grid = lambda p: ((np.asarray(p, np.float64) - grid.origin) / grid.pitch).astype(np.float32)  # noqa: E731
+    seg_a_g, seg_b_g = to_grid(seg_a), to_grid(seg_b)
+    rows = _seed_candidates(index_map, seg_a_g, seg_b_g)
+    dist = wp.array(np.full((n, kernels.SLOTS), kernels.FAR, np.float32), dtype=kernels.vecsf, device=device)
+    bone = wp.array(np.full((n, kernels.SLOTS), -1, np.int32), dtype=kernels.vecsi, device=device)
+    if len(rows):
+        wp.launch(
+            kernels.seed_bones,
+            dim=len(rows),
+            inputs=[
+                w_coords,
+                wp.array(rows, dtype=wp.int32, device=device),
+                wp.array(seg_a_g, dtype=wp.vec3, device=device),
+                wp.array(seg_b_g, dtype=wp.vec3, device=device),
+                wp.array(np.asarray(seg_bone, np.int32), dtype=wp.int32, device=device),
+                float(SEED_RADIUS),
+            ],
+            outputs=[dist, bone],
+            device=device,
+        )
+    stamp = wp.array(np.where(bone.numpy()[:, 0] >= 0, 0, -1).astype(np.int32), dtype=wp.int32, device=device)
+    return dist, bone, stamp
+
+
 def solid_distances(grid: VoxelGrid, seg_a, seg_b, seg_bone, *, device="cpu", sweep: str = "auto",
                     band: float = BAND) -> SolidDistances:
     """Distance from bone segments to every solid voxel, through the solid.
@@ -124,36 +157,15 @@ def solid_distances(grid: VoxelGrid, seg_a, seg_b, seg_bone, *, device="cpu", sw
     # voxels are always in bounds; a grid made elsewhere may not have it
     if solid[0].any() or solid[-1].any() or solid[:, 0].any() or solid[:, -1].any() or solid[:, :, 0].any() or solid[:, :, -1].any():
         raise InputError("the voxel grid must have an empty one-voxel margin (as voxelize() makes)")
-    device = wp.get_device(device)
-    to_grid = lambda p: ((np.asarray(p, np.float64) - grid.origin) / grid.pitch).astype(np.float32)  # noqa: E731
-    w_coords = wp.array(coords, dtype=wp.vec3i, device=device)
-    w_map = wp.array(index_map, dtype=wp.int32, device=device)
-    seg_a_g, seg_b_g = to_grid(seg_a), to_grid(seg_b)
-    rows = _seed_candidates(index_map, seg_a_g, seg_b_g)
-    dist = wp.array(np.full((n, kernels.SLOTS), kernels.FAR, np.float32), dtype=kernels.vecsf, device=device)
-    bone = wp.array(np.full((n, kernels.SLOTS), -1, np.int32), dtype=kernels.vecsi, device=device)
-    if len(rows):
-        wp.launch(
-            kernels.seed_bones,
-            dim=len(rows),
-            inputs=[
-                w_coords,
-                wp.array(rows, dtype=wp.int32, device=device),
-                wp.array(seg_a_g, dtype=wp.vec3, device=device),
-                wp.array(seg_b_g, dtype=wp.vec3, device=device),
-                wp.array(np.asarray(seg_bone, np.int32), dtype=wp.int32, device=device),
-                float(SEED_RADIUS),
-            ],
-            outputs=[dist, bone],
-            device=device,
-        )
-    changed = wp.zeros(1, dtype=wp.int32, device=device)
-    # 0 for the seeds, -1 for voxels with an empty list (nothing to pass on yet)
-    stamp = wp.array(np.where(bone.numpy()[:, 0] >= 0, 0, -1).astype(np.int32), dtype=wp.int32, device=device)
     if sweep not in ("auto", "gauss-seidel", "jacobi"):
         raise InputError(f"sweep must be 'auto', 'gauss-seidel' or 'jacobi', got {sweep!r}")
+    device = wp.get_device(device)
     if sweep == "gauss-seidel" and not device.is_cpu:
         raise InputError(f"in-place (gauss-seidel) sweeps need a device that runs threads in order (the CPU), not {device}")
+    w_coords = wp.array(coords, dtype=wp.vec3i, device=device)
+    w_map = wp.array(index_map, dtype=wp.int32, device=device)
+    dist, bone, stamp = _seed_lists(grid, w_coords, index_map, seg_a, seg_b, seg_bone, device)
+    changed = wp.zeros(1, dtype=wp.int32, device=device)
     serial = device.is_cpu if sweep == "auto" else sweep == "gauss-seidel"
     if not serial:
         dist2, bone2 = wp.clone(dist), wp.clone(bone)
@@ -177,6 +189,20 @@ def solid_distances(grid: VoxelGrid, seg_a, seg_b, seg_bone, *, device="cpu", sw
         if int(changed.numpy()[0]) == 0:
             break
     return SolidDistances(coords, index_map, dist.numpy().copy(), bone.numpy().copy(), passes)
+
+
+def _bone_table(segments, to_grid, width: int) -> tuple:
+    """The segments in grid coordinates sorted by bone, their (child end,
+    parent start) flags, and ``bone_first``: bone ``b``'s segments are rows
+    ``bone_first[b]`` to ``bone_first[b + 1]``. Placeholders when
+    ``segments`` is None (no per-bone term is asked for)."""
+    if segments is None:
+        return np.zeros((1, 3), np.float32), np.zeros((1, 3), np.float32), np.zeros((1, 2), np.int32), np.zeros(width, np.int32)
+    seg_a, seg_b, seg_bone, child_end, parent_start = segments
+    order = np.argsort(seg_bone, kind="stable")
+    bone_first = np.searchsorted(seg_bone[order], np.arange(int(seg_bone.max()) + 2)).astype(np.int32)
+    flags = np.stack([child_end[order], parent_start[order]], axis=1).astype(np.int32)
+    return to_grid(seg_a[order]), to_grid(seg_b[order]), flags, bone_first
 
 
 def vertex_distances(points, grid: VoxelGrid, solid: SolidDistances, *, segments=None, penalty: float = 0.0,
@@ -234,16 +260,8 @@ def vertex_distances(points, grid: VoxelGrid, solid: SolidDistances, *, segments
     grid_points = to_grid(points)
     if facing > 0 and (normals is None or np.shape(normals) != (v, 3)):
         raise InputError(f"facing > 0 needs (v, 3) normals for the {v} points, got {None if normals is None else np.shape(normals)}")
-    if penalty > 0 or facing > 0 or span > 0:
-        seg_a, seg_b, seg_bone, child_end, parent_start = segments
-        order = np.argsort(seg_bone, kind="stable")
-        bone_first = np.searchsorted(seg_bone[order], np.arange(int(seg_bone.max()) + 2)).astype(np.int32)
-        seg_a, seg_b = to_grid(seg_a[order]), to_grid(seg_b[order])
-        flags = np.stack([child_end[order], parent_start[order]], axis=1).astype(np.int32)
-    else:
-        seg_a = seg_b = np.zeros((1, 3), np.float32)
-        flags = np.zeros((1, 2), np.int32)
-        bone_first = np.zeros(int(solid.bone.max()) + 2, np.int32)
+    seg_a, seg_b, flags, bone_first = _bone_table(segments if penalty > 0 or facing > 0 or span > 0 else None, to_grid,
+                                                  int(solid.bone.max()) + 2)
     out_d = wp.empty(v, dtype=kernels.vecsf, device=device)
     out_b = wp.empty(v, dtype=kernels.vecsi, device=device)
     found = wp.empty(v, dtype=wp.int32, device=device)
