@@ -1,36 +1,31 @@
-"""The upper body where the shape says (issue 15): shoulders and head.
+"""The upper body where the shape says (issue 15): shoulders, elbows, head.
 
-:func:`~autorig_warp.place.place_joints` puts the shoulder ball (the upper
-arm's joint) at the template's offset from the chest, scaled by the body's
-height, and the head joint at the neck's narrowest point. Both are priors
-from a human of the template's proportions; on artist characters they were
-the worst joints (RiggedFigure's shoulders 8 % of the height off, sitting
-on the corners of its box head; every artist's head joint 2-5 % low). This
-pass runs after the placement and moves them to where the body itself puts
-them, re-laying what hangs off them:
+:func:`~autorig_warp.place.place_joints` puts the shoulder ball at the
+template's offset from the skeleton's chest point, scaled by the height,
+each elbow by the template's bone lengths (or where the arm bends or
+narrows) and the head joint at the neck's narrowest point: priors from a
+human in the template's T pose. On the artist characters they were the
+worst joints (RiggedFigure's shoulders 8 % of the height off, on the corners
+of its box head; RobotExpressive's elbows 8 %; every artist's head 2-5 %
+low). This pass, after the placement, moves them where the body puts them
+and re-lays what hangs off them (twist joints on their bones, the head's
+children with the head):
 
-* :func:`shoulder_inside`: a bone lies inside the body. Where the
-  template's offset puts the shoulder joint outside the arm (on a box
-  head's corner, above a robot's thin arm: the bone to the elbow 40-57 %
-  outside the solid; inside on every anny body), the prior is wrong for
-  this body and the joint goes onto the arm's skeleton, which runs in the
-  middle of the arm's root.
-* :func:`_centre_shoulders`: the two shoulders (and clavicles) either side
-  of the spine joint they hang from, which is centred on the body; the
-  skeleton's chest point, from which the template's offsets are taken, can
-  be a voxel or two to one side.
-* :func:`head_base`: where the head sits on its neck abruptly (a toon's or
-  a robot's head overhanging a thin neck tube), the head joint goes to the
-  head's lowest cross-section: the artists put it there, at the top of the
-  neck, not half-way up the tube where the narrowest point falls. A human
-  neck widens gradually into the jaw; there the narrowest point stays.
+* the shoulders and clavicles sit either side of the centred spine joint
+  (:func:`_centre_shoulders`), the girdle turns with the arm's pose
+  (:func:`girdle_turn`), and an upper-arm bone that leaves the body puts
+  its shoulder onto the arm's skeleton (:func:`shoulder_inside`);
+* an arm of rigid parts bends at the step in its thickness
+  (:func:`elbow_step`);
+* a head that sits abruptly on a neck tube has its joint at the head's
+  base (:func:`head_base`), and the head joint keeps the neck's depth.
 
-Everything is in grid coordinates (voxel units, +Y up, facing +Z), as in
-:mod:`autorig_warp.paths`, so nothing depends on the mesh's unit or position.
-The head's thresholds were read from the neck profiles of all five artist
-humanoids and of dev00, dev03, dev08 and dev09 (nothing of them is held out:
-the anny bodies, whose pass is silent, are the check); the shoulder's rule
-has no tuned constant (:data:`BONE_OUTSIDE` is a voxel staircase).
+Each reading is silent where the shape does not speak. Everything is in
+grid coordinates (voxel units, +Y up, facing +Z, :mod:`autorig_warp.paths`),
+so nothing depends on the mesh's unit or position. The thresholds were read
+from all five artist humanoids and the anny dev bodies (none held out for
+them; what they were measured on is said at each); :data:`GIRDLE_SHARE` is
+the anatomical ratio, :data:`BONE_OUTSIDE` a voxel staircase.
 """
 
 from __future__ import annotations
@@ -473,11 +468,12 @@ def refine_upper(fitted: Rig, template: Rig, graph: SkeletonGraph, grid: VoxelGr
     Returns
     -------
     Rig
-        The same rig with the shoulders symmetric about the spine, each
-        upper-arm bone inside the body, an arm of rigid parts bent at its
-        step (:func:`elbow_step`), the head joint at the head's base where
-        it sits abruptly on the neck, and the joints that hang off them
-        re-laid; every other joint as given.
+        The same rig with the shoulders symmetric about the spine and
+        turned with the arms' pose, each upper-arm bone inside the body, an
+        arm of rigid parts bent at its step (:func:`elbow_step`), the head
+        joint at the neck's depth and at the head's base where it sits
+        abruptly on the neck, and the joints that hang off them re-laid;
+        every other joint as given.
     """
     from .chains import find_chains, template_points
 
