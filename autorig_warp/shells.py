@@ -105,11 +105,14 @@ def _closed_and_connected(faces: np.ndarray, n: int) -> bool:
     """Whether the triangles, as indexed (no welding), use every edge an
     even number of times and are all connected: the common case of a
     welded, closed body, decided without the weld's sort of the vertices
-    (about a third of :func:`mesh_shells`' time on a body)."""
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import connected_components
+    (about a third of :func:`mesh_shells`' time on a body). The connection
+    by union-find over the edges in one Warp thread
+    (:func:`~autorig_warp.kernels.shells.all_connected`)."""
+    import warp as wp
 
-    if len(faces) == 0 or n == 0:
+    from .kernels import shells as kernels
+
+    if len(faces) == 0 or n == 0 or n >= 2**31:
         return False
     turned = faces[:, [1, 2, 0]]
     a, b = np.minimum(faces, turned).ravel(), np.maximum(faces, turned).ravel()
@@ -120,13 +123,13 @@ def _closed_and_connected(faces: np.ndarray, n: int) -> bool:
     if len(keys) == 0 or (np.diff(starts) % 2).any():
         return False
     edges = keys[starts[:-1]]
-    rows = edges // n
-    # sorted keys are already a CSR matrix's rows and columns, in order
-    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=n))])
-    graph = csr_matrix((np.ones(len(edges), np.int8), edges % n, indptr), shape=(n, n))
-    _, comp = connected_components(graph, directed=False)
-    first = comp[faces[:, 0]]
-    return bool((first == first[0]).all())
+    parent = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device="cpu")
+    connected = wp.zeros(1, dtype=wp.int32, device="cpu")
+    wp.launch(kernels.all_connected, dim=1, device="cpu",
+              inputs=[wp.array(edges // n, dtype=wp.int64, device="cpu"), wp.array(edges % n, dtype=wp.int64, device="cpu"),
+                      wp.array(np.ascontiguousarray(faces[:, 0]), dtype=wp.int64, device="cpu")],
+              outputs=[parent, connected])
+    return bool(connected.numpy()[0])
 
 
 def merge_shells(labels: np.ndarray, interiors: np.ndarray, near: np.ndarray) -> np.ndarray:
