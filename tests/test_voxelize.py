@@ -769,3 +769,27 @@ def test_corners_column_by_column_as_across_rows():
             rows = pts if m is None else pts[m]
             lo, hi = corners_of(pts, m)
             assert np.array_equal(lo, rows.min(axis=0)) and np.array_equal(hi, rows.max(axis=0))
+
+
+def test_closed_and_connected_as_scipy_says():
+    # the union-find kernel against scipy's connected components, on random
+    # face sets (doubled ones use every edge an even number of times)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from autorig_warp.shells import _closed_and_connected
+
+    rng = np.random.default_rng(5)
+    for trial in range(200):
+        n = int(rng.integers(3, 30))
+        faces = rng.integers(0, n, (int(rng.integers(1, 40)), 3))
+        if trial % 2:
+            faces = np.vstack([faces, faces[:, ::-1]])
+        turned = faces[:, [1, 2, 0]]
+        a, b = np.minimum(faces, turned).ravel(), np.maximum(faces, turned).ravel()
+        keys = np.sort(a[a != b] * n + b[a != b])
+        starts = np.flatnonzero(np.concatenate([[True], keys[1:] != keys[:-1], [True]]))
+        even = len(keys) > 0 and not (np.diff(starts) % 2).any()
+        _, comp = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n)), directed=False)
+        expect = even and bool((comp[faces[:, 0]] == comp[faces[0, 0]]).all())
+        assert _closed_and_connected(faces, n) == expect, trial
