@@ -316,12 +316,14 @@ def _relay(pos: np.ndarray, tpos: np.ndarray, line: list) -> None:
 
 def _carry(points: np.ndarray, joints, a_old, b_old, a_new, b_new) -> None:
     """Move ``points[joints]`` by the similarity taking a_old -> b_old to
-    a_new -> b_new (in place)."""
+    a_new -> b_new (in place); by the translation a_old -> a_new where the
+    far point is unknown (a head with children keeps no crown end site)."""
     vo, vn = b_old - a_old, b_new - a_new
     no, nn = float(np.linalg.norm(vo)), float(np.linalg.norm(vn))
-    if no == 0 or nn == 0:
-        return
-    rot = rotation(vo, vn) * (nn / no)
+    if np.isfinite(no) and np.isfinite(nn) and no > 0 and nn > 0:
+        rot = rotation(vo, vn) * (nn / no)
+    else:
+        rot = np.eye(3)
     for j in joints:
         if np.isfinite(points[j]).all():
             points[j] = a_new + rot @ (points[j] - a_old)

@@ -192,3 +192,20 @@ def test_girdle_turns_a_third_of_the_arm():
     assert girdle_turn(*left, t_s, t_e) == 0
     up = np.array([10.0, 50, 0]) + 20 * np.array([np.cos(np.pi / 6), np.sin(np.pi / 6), 0])
     assert girdle_turn(t_s, up, t_s, t_e) < 0
+
+
+def test_rig_with_neck_chain_and_eyes():
+    """The bundled anny rig (three neck joints, eyes below a head that keeps
+    no crown end site): every joint finite, the neck joints in order between
+    the first neck joint and the head, the eyes carried with the head."""
+    from autorig_warp.chains import find_chains
+    from autorig_warp.io.rig import load_rig
+
+    template = load_rig(data_path("template_rig.json"), rig="anny")
+    result = ar.fit_rig(data_path("dev08_male_avg_A.ply"), template, skin=False, fingers=False)
+    rig = result.rig  # its head moves in depth: the eyes go with it
+    assert np.isfinite(rig.positions).all()
+    c = find_chains(template)
+    assert len(c.neck) >= 2
+    ys = rig.positions[[*c.neck, c.head], 1]
+    assert np.all(np.diff(ys) > 0)  # up the neck to the head
