@@ -139,7 +139,7 @@ def _build(vertices, faces, rot: np.ndarray, *, up, label: str, name: str, attrs
         raise InputError(f"{label}: faces must have shape (m, 3) (triangles), got {tri.shape}")
     if not np.issubdtype(tri.dtype, np.integer):
         raise InputError(f"{label}: faces must hold integer vertex indices, got dtype {tri.dtype}")
-    tri = tri.astype(np.int64)
+    tri = tri.astype(np.int64, copy=False)  # np.array above made it the record's own
     if tri.min() < 0 or tri.max() >= len(verts):
         raise InputError(
             f"{label}: face indices must lie in [0, {len(verts)}), got [{tri.min()}, {tri.max()}]"
@@ -308,8 +308,7 @@ def _read_plain_ply(path: Path, label: str):
     faces = rows["i"].astype(np.int64)
     if faces.min() < 0 or faces.max() >= n:
         return None  # trimesh says what is wrong
-    check_finite(verts, label)
-    return GltfPart(vertices=verts, faces=faces)
+    return GltfPart(vertices=verts, faces=faces)  # NaN: the builder's check_finite says so, in the same words
 
 
 def _trimesh_load(path: Path, suffix: str, label: str):
@@ -407,9 +406,12 @@ def _merge(parts: list, materials: list) -> tuple:
     """
     if not parts:
         return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), {}
-    offsets = np.cumsum([0] + [len(p.vertices) for p in parts])
-    vertices = np.concatenate([p.vertices for p in parts])
-    faces = np.concatenate([p.faces + o for p, o in zip(parts, offsets)])
+    if len(parts) == 1:  # nothing to join (the record's builder copies them)
+        vertices, faces = parts[0].vertices, parts[0].faces
+    else:
+        offsets = np.cumsum([0] + [len(p.vertices) for p in parts])
+        vertices = np.concatenate([p.vertices for p in parts])
+        faces = np.concatenate([p.faces + o for p, o in zip(parts, offsets)])
     attrs = {}
     if all(p.normals is not None for p in parts):
         attrs["normals"] = np.concatenate([p.normals for p in parts])
@@ -419,7 +421,8 @@ def _merge(parts: list, materials: list) -> tuple:
         attrs["colors"] = np.concatenate(
             [p.colors if p.colors is not None else np.full((len(p.vertices), 4), 255, np.uint8) for p in parts]
         )
-    per_face = [np.full(len(p.faces), -1 if p.material is None else p.material, np.int64) for p in parts]
+    per_face = ([] if all(p.material is None for p in parts) else
+                [np.full(len(p.faces), -1 if p.material is None else p.material, np.int64) for p in parts])
     if any((m >= 0).any() for m in per_face):
         materials = list(materials)
         if any((m < 0).any() for m in per_face):
