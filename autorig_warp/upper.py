@@ -316,14 +316,15 @@ def _relay(pos: np.ndarray, tpos: np.ndarray, line: list) -> None:
 
 def _carry(points: np.ndarray, joints, a_old, b_old, a_new, b_new) -> None:
     """Move ``points[joints]`` by the similarity taking a_old -> b_old to
-    a_new -> b_new (in place); by the translation a_old -> a_new where the
-    far point is unknown (a head with children keeps no crown end site)."""
+    a_new -> b_new (in place). Where the far point is unknown (a head with
+    children keeps no crown end site) they stay: they were laid by the
+    face's shape (eyes, jaw), which the joint's move does not change (moved
+    with the anny rig's head, its eyes were 0.4 % of the height farther off)."""
     vo, vn = b_old - a_old, b_new - a_new
     no, nn = float(np.linalg.norm(vo)), float(np.linalg.norm(vn))
-    if np.isfinite(no) and np.isfinite(nn) and no > 0 and nn > 0:
-        rot = rotation(vo, vn) * (nn / no)
-    else:
-        rot = np.eye(3)
+    if not (np.isfinite(no) and np.isfinite(nn) and no > 0 and nn > 0):
+        return
+    rot = rotation(vo, vn) * (nn / no)
     for j in joints:
         if np.isfinite(points[j]).all():
             points[j] = a_new + rot @ (points[j] - a_old)

@@ -197,13 +197,13 @@ def test_girdle_turns_a_third_of_the_arm():
 def test_rig_with_neck_chain_and_eyes():
     """The bundled anny rig (three neck joints, eyes below a head that keeps
     no crown end site): every joint finite, the neck joints in order between
-    the first neck joint and the head, the eyes carried with the head."""
+    the first neck joint and the head."""
     from autorig_warp.chains import find_chains
     from autorig_warp.io.rig import load_rig
 
     template = load_rig(data_path("template_rig.json"), rig="anny")
     result = ar.fit_rig(data_path("dev08_male_avg_A.ply"), template, skin=False, fingers=False)
-    rig = result.rig  # its head moves in depth: the eyes go with it
+    rig = result.rig  # its head moves in depth
     assert np.isfinite(rig.positions).all()
     c = find_chains(template)
     assert len(c.neck) >= 2
