@@ -68,7 +68,7 @@ def _articulated_place(template, scaled, graph, grid, landmarks, chains):
     from .place import place_joints
     from .upper import refine_upper
 
-    # the shoulders and the head where the shape puts them, timed with the placement
+    # the shoulders, elbows and head where the shape puts them, timed with the placement
     fitted = place_joints(template, graph, grid, landmarks, chains)
     return refine_upper(fitted, template, graph, grid, landmarks, chains)
 
@@ -76,7 +76,7 @@ def _articulated_place(template, scaled, graph, grid, landmarks, chains):
 #: The methods of :func:`fit_rig`, by name: ``"paper"`` (§4.4 octants, §5.1
 #: scaling in parts, §5.2 snapping, as published) and ``"articulated"`` (the
 #: tree's correspondence, chains laid along their skeleton paths, then the
-#: shoulders and the head moved where the shape puts them, :mod:`autorig_warp.upper`).
+#: shoulders, elbows and head moved where the shape puts them, :mod:`autorig_warp.upper`).
 METHODS = {
     "articulated": Method(_tree_correspond, _articulated_place, "place", detach_props=True, chains=True,
                           fingers=True),
@@ -155,7 +155,9 @@ def fit_rig(
         ``"articulated"`` (default): correspondence by the skeleton tree's
         shape (any arm pose, two-ended feet) and joints laid along each limb's
         skeleton path by the template's bone lengths
-        (:mod:`autorig_warp.place`).
+        (:mod:`autorig_warp.place`), then the shoulders, the elbows of an
+        arm of rigid parts and the head where the shape puts them
+        (:mod:`autorig_warp.upper`, timed in the "place" stage).
     order : {"paper", "distance"}
         Candidate order of the thinning (see :func:`~autorig_warp.thin.thin`).
     up : str
