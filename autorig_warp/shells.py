@@ -53,8 +53,14 @@ def mesh_shells(mesh: Mesh) -> tuple:
     found = _count_shells(mesh)
     for array in found[2:]:
         array.setflags(write=False)
-    _LAST = (weakref.ref(mesh), found)
+    _LAST = (weakref.ref(mesh, _forget), found)  # dropped with the mesh (face_shell is a face's worth of int64)
     return found
+
+
+def _forget(ref) -> None:
+    global _LAST
+    if _LAST[0] is ref:
+        _LAST = (None, None)
 
 
 def _count_shells(mesh: Mesh) -> tuple:

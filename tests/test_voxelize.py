@@ -675,6 +675,12 @@ def test_shells_answer_kept_for_the_same_mesh_only():
     assert mesh_shells(box) is first and not first[2].flags.writeable
     other = Mesh(np.vstack([box.vertices, box.vertices + 5]), np.vstack([box.faces, box.faces + len(box.vertices)]))
     assert mesh_shells(other)[0] == 2 and mesh_shells(box)[0] == 1
+    shells = importlib.import_module("autorig_warp.shells")
+    del box, first
+    import gc
+
+    gc.collect()
+    assert shells._LAST == (None, None), "the answer outlived its mesh"
 
 
 def _same_shells(a, b):
