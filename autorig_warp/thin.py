@@ -187,35 +187,17 @@ def thin_mask(
     offsets = [(sx, sy, 1)[axis] * sign for _, axis, sign in DIRECTIONS]
 
     with wp.ScopedDevice(device):
-        if wp.get_device(device).is_cpu:
-            result, iterations = _thin_serial(volume, perms, offsets, sx, sy, max_iterations)
-        else:
-            result, iterations = _thin_launches(volume, perms, offsets, sx, sy, max_iterations)
+        result, iterations = _thin_launches(volume, perms, offsets, sx, sy, max_iterations)
     return result[1:-1, 1:-1, 1:-1].astype(bool), iterations
 
 
-def _thin_serial(volume, perms, offsets, sx, sy, max_iterations) -> tuple:
-    """The thinning loop in one launch of one thread (:func:`~autorig_warp.kernels.thin.thin_serial`),
-    for the CPU: a CPU launch runs its threads one after the other, so the
-    parallel step gains nothing there, and one launch saves two launches per
-    sub-iteration and a copy of the orders per iteration (on a hand's small
-    grid they were most of the time). Returns (volume, iterations)."""
-    n = len(perms[0])
-    vol = wp.array(volume.ravel(), dtype=wp.uint8)
-    orders = wp.array(np.concatenate(perms), dtype=wp.int32)
-    counts = wp.array(np.full(len(perms), n, np.int32), dtype=wp.int32)
-    flag = wp.empty(n, dtype=wp.uint8)
-    stats = wp.zeros(2, dtype=wp.int32)
-    limit = -1 if max_iterations is None else int(max_iterations)
-    wp.launch(K.thin_serial, dim=1, inputs=[len(perms), n, wp.array(np.array(offsets, np.int32), dtype=wp.int32),
-                                            sx, sy, limit],
-              outputs=[vol, orders, counts, flag, stats])
-    return vol.numpy().reshape(volume.shape), int(stats.numpy()[0])
-
-
 def _thin_launches(volume, perms, offsets, sx, sy, max_iterations) -> tuple:
-    """The thinning loop as two launches per sub-iteration, the candidates
-    found in parallel (a GPU). Returns (volume, iterations)."""
+    """The thinning loop as two launches per sub-iteration (§3): the
+    directional deletion candidates found in parallel, one thread per object
+    voxel, then the sequential recheck in one thread. On the CPU, Warp runs a
+    launch's threads one after another, so one kernel for the whole loop
+    would save about 5 ms a body; the parallel form is kept on every device
+    (it is the design's, and what a GPU runs). Returns (volume, iterations)."""
     vol = wp.array(volume.ravel(), dtype=wp.uint8)
     deleted = wp.zeros(1, dtype=wp.int32)
     flag = wp.empty(len(perms[0]), dtype=wp.uint8)

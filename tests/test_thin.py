@@ -1,8 +1,6 @@
 """§3 thinning: point tests against a reference, edge cases, topology
 invariants on random shapes, and the skeleton of bundled bodies."""
 
-import importlib
-
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -299,34 +297,3 @@ def test_body_skeleton(body_grids, name):
     nbrs = ndimage.convolve(in_main.astype(int), np.ones((3, 3, 3), int), mode="constant") - 1
     ends = int((in_main & (nbrs == 1)).sum())
     assert 5 <= ends <= 14, f"{ends} end points on the main component (expected 5-14)"
-
-
-
-def thin_by_launches(mask, **kw):
-    """thin_mask through the per-sub-iteration launches (a GPU's path) on the CPU."""
-    mod = importlib.import_module("autorig_warp.thin")  # the module; the package's `thin` is the function
-    real = mod._thin_serial
-    mod._thin_serial = mod._thin_launches
-    try:
-        return thin_mask(mask, **kw)
-    finally:
-        mod._thin_serial = real
-
-
-@settings(max_examples=40, deadline=None)
-@given(blobs(), st.sampled_from(["paper", "distance"]), st.sampled_from([None, 0, 1, 2]))
-def test_one_launch_loop_deletes_what_the_launches_delete(blob, order, max_iterations):
-    # the CPU runs the whole loop in one kernel (thin._thin_serial); it must
-    # delete the same voxels in as many iterations, stopped early or not
-    m, _ = blob
-    serial = thin_mask(m, order=order, max_iterations=max_iterations)
-    launches = thin_by_launches(m, order=order, max_iterations=max_iterations)
-    assert serial[1] == launches[1]
-    assert np.array_equal(serial[0], launches[0])
-
-
-def test_one_launch_loop_on_a_body(body_grids):
-    mask = body_grids["dev00_male_avg_T"].filled
-    serial, launches = thin_mask(mask), thin_by_launches(mask)
-    assert serial[1] == launches[1] and serial[1] > 3
-    assert np.array_equal(serial[0], launches[0])
