@@ -89,9 +89,11 @@ class Mesh:
 
     @property
     def height(self) -> float:
-        """Extent along the up (Y) axis."""
-        lo, hi = self.bounds
-        return float(hi[1] - lo[1])
+        """Extent along the up (Y) axis, over the vertices that faces use."""
+        y = self.vertices[:, 1]
+        if len(self.faces):
+            y = y[self.faces.ravel()]  # one column only: a tenth of ``bounds``' cost, asked once a fit
+        return float(y.max() - y.min())
 
 
 @dataclass(frozen=True, eq=False)
