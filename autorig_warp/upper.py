@@ -14,7 +14,8 @@ children with the head):
 * the shoulders and clavicles sit either side of the centred spine joint
   (:func:`_centre_shoulders`), the girdle turns with the arm's pose
   (:func:`girdle_turn`), and an upper-arm bone that leaves the body puts
-  its shoulder onto the arm's skeleton (:func:`shoulder_inside`);
+  its shoulder onto the arm's skeleton at the arm's root
+  (:func:`shoulder_inside`);
 * an arm of rigid parts bends at the step in its thickness
   (:func:`elbow_step`);
 * a head that sits abruptly on a neck tube has its joint at the head's
@@ -40,9 +41,10 @@ from .paths import arc, extend_tip, height_voxels, outward, rotation, smooth, to
 from .tree import _parents, tree_path
 from .types import Chains, Landmarks, Rig, SkeletonGraph, VoxelGrid
 
-__all__ = ["refine_upper", "girdle_turn", "GIRDLE_SHARE", "shoulder_inside", "outside_share", "head_base", "section_areas", "BONE_OUTSIDE",
-           "NECK_REACH", "HEAD_REACH", "NECK_TUBE", "HEAD_JUMP", "HEAD_RISE", "NECK_DEPTH", "elbow_step", "STEP_RATIO", "STEP_SIDE",
-           "STEP_WINDOW", "STEP_FROM", "STEP_TOP", "STEP_REACH"]
+__all__ = ["refine_upper", "girdle_turn", "shoulder_inside", "outside_share", "head_base", "section_areas",
+           "elbow_step", "GIRDLE_SHARE", "ARM_ROOT", "BONE_OUTSIDE", "NECK_REACH", "HEAD_REACH", "NECK_TUBE",
+           "HEAD_JUMP", "HEAD_RISE", "NECK_DEPTH", "STEP_RATIO", "STEP_SIDE", "STEP_WINDOW", "STEP_FROM", "STEP_TOP",
+           "STEP_REACH"]
 
 #: The share of an arm's turn down (or up) from the template's pose that the
 #: shoulder girdle takes: the scapulohumeral rhythm, 2 : 1 between the
@@ -53,6 +55,11 @@ __all__ = ["refine_upper", "girdle_turn", "GIRDLE_SHARE", "shoulder_inside", "ou
 #: armsDown60 and armsUp60) has its shoulders where its rest pose had them:
 #: there the turn costs its upper arms 0.3-2.4 % of the height.
 GIRDLE_SHARE = 1 / 3
+#: Where the shoulder goes onto the arm's skeleton, it goes out to the arm's
+#: root: the first point no thicker than this many times the upper arm's
+#: middle (RobotExpressive's thin arms leave its torso within 1-2 voxels; the
+#: same shoulders for 1.1-1.4 here).
+ARM_ROOT = 1.25
 #: The upper-arm bone (shoulder to elbow) may leave the solid for this share
 #: of its length (voxel staircases) and still count as inside.
 BONE_OUTSIDE = 0.02
@@ -188,13 +195,16 @@ def _nearest_on(path: np.ndarray, p: np.ndarray) -> np.ndarray:
     return q[int(np.argmin(np.linalg.norm(q - p, axis=1)))]
 
 
-def shoulder_inside(solid: np.ndarray, path: np.ndarray, shoulder: np.ndarray, elbow: np.ndarray) -> np.ndarray | None:
-    """The shoulder joint on the arm's skeleton where the upper-arm bone
-    leaves the body.
+def shoulder_inside(solid: np.ndarray, height: float, path: np.ndarray, shoulder: np.ndarray,
+                    elbow: np.ndarray) -> np.ndarray | None:
+    """The shoulder joint on the arm's skeleton, at the arm's root, where
+    the upper-arm bone leaves the body.
 
     Parameters
     ----------
     solid : (X, Y, Z) bool
+    height : float
+        The body's height in voxels.
     path : (k, 3) float
         The arm's skeleton path from the chest to the hand (grid coordinates).
     shoulder, elbow : (3,) float
@@ -204,13 +214,28 @@ def shoulder_inside(solid: np.ndarray, path: np.ndarray, shoulder: np.ndarray, e
     -------
     (3,) float64 or None
         None when the bone shoulder -> elbow is inside the solid (at most
-        :data:`BONE_OUTSIDE` of it outside); else the point of ``path``
-        nearest to ``shoulder``: the template's offset is wrong for this
-        body, and the skeleton runs in the middle of the arm's root.
+        :data:`BONE_OUTSIDE` of it outside). Else the template's offset is
+        wrong for this body and the joint goes onto ``path``: from the point
+        nearest to ``shoulder`` out to the first where the arm is no thicker
+        than :data:`ARM_ROOT` times its upper arm's middle (the median over
+        30-70 % of the way to the elbow: a robot's thin arm leaving its
+        torso), when that is within the first half of the way; else at that
+        nearest point (the skeleton runs in the middle of the arm's root).
     """
     if outside_share(solid, shoulder, elbow) <= BONE_OUTSIDE:
         return None
-    return _nearest_on(path, shoulder)
+    near = _nearest_on(path, shoulder)
+    i0 = int(np.argmin(np.linalg.norm(path - near, axis=1)))
+    ie = int(np.argmin(np.linalg.norm(path - elbow, axis=1)))
+    if ie - i0 < 5:
+        return near
+    way = path[i0:ie + 1]
+    r, s = _radius(solid, height, way), arc(way)
+    middle = r[(s >= 0.3 * s[-1]) & (s <= 0.7 * s[-1])]
+    thin = np.flatnonzero(r <= ARM_ROOT * np.median(middle)) if len(middle) else []
+    if len(thin) == 0 or thin[0] == 0 or s[thin[0]] > 0.5 * s[-1]:
+        return near
+    return way[thin[0]]
 
 
 @lru_cache(maxsize=8)
@@ -419,7 +444,7 @@ def _move_shoulders(fit: dict, chains: Chains, landmarks: Landmarks) -> None:
     idx = landmarks.index
     for side, limb in (("l", chains.arm_l), ("r", chains.arm_r)):
         _turn_girdle(pos, fit["tpos"], chains, limb)
-        new = shoulder_inside(solid, _path(fit, idx[f"hand_{side}"]), pos[limb.upper], pos[limb.middle])
+        new = shoulder_inside(solid, height, _path(fit, idx[f"hand_{side}"]), pos[limb.upper], pos[limb.middle])
         if new is not None:
             pos[limb.upper] = new
         line = _chain(rig, limb)
@@ -489,6 +514,6 @@ def refine_upper(fitted: Rig, template: Rig, graph: SkeletonGraph, grid: VoxelGr
                graph=graph, chest=chest, parents=_parents(graph, chest), paths={})  # one walk of the tree, three paths
     _move_head(fit, chains, landmarks)
     _centre_shoulders(fit["pos"], chains)
-    _move_shoulders(fit, chains, landmarks)
     _move_elbows(fit, chains, landmarks)
+    _move_shoulders(fit, chains, landmarks)
     return fitted.replace(positions=to_world(fit["pos"], grid), end_sites=to_world(fit["ends"], grid))

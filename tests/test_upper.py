@@ -74,14 +74,29 @@ def test_shoulder_outside_the_arm_goes_onto_its_skeleton():
     elbow = np.array([40.5, 20.5, 20.5])
     high = np.array([18.3, 30.5, 20.5])  # above the arm: the bone leaves the solid
     assert outside_share(solid, high, elbow) > 0.2
-    new = shoulder_inside(solid, path, high, elbow)
+    new = shoulder_inside(solid, H, path, high, elbow)
     assert new is not None and np.allclose(new, [18.3, 20.5, 20.5])  # the nearest point of the path
     assert outside_share(solid, new, elbow) == 0
 
 
+def test_shoulder_above_a_torso_goes_out_to_the_arm_root():
+    # a robot's thin arm (radius 2) out of a wide torso block (x < 30): the
+    # template's shoulder lands above the torso's corner, the bone to the
+    # elbow leaves the body; the joint goes where the arm leaves the torso
+    solid = np.zeros((90, 60, 40), bool)
+    y, z = np.meshgrid(np.arange(60) + 0.5, np.arange(40) + 0.5, indexing="ij")
+    solid[30:, np.hypot(y - 30, z - 20) <= 2] = True
+    solid[:30, 10:40, 5:35] = True
+    path = np.column_stack([np.arange(15, 88) + 0.5, np.full(73, 30.5), np.full(73, 20.5)])
+    shoulder, elbow = np.array([26.5, 41.5, 20.5]), np.array([60.5, 30.5, 20.5])
+    assert outside_share(solid, shoulder, elbow) > 0.2
+    new = shoulder_inside(solid, H, path, shoulder, elbow)
+    assert new is not None and 29.5 <= new[0] <= 32.5 and np.allclose(new[1:], [30.5, 20.5])
+
+
 def test_shoulder_inside_already_stays():
     solid, path = arm()
-    assert shoulder_inside(solid, path, np.array([18.5, 21.0, 20.5]), np.array([40.5, 20.5, 20.5])) is None
+    assert shoulder_inside(solid, H, path, np.array([18.5, 21.0, 20.5]), np.array([40.5, 20.5, 20.5])) is None
 
 
 def test_outside_share():
