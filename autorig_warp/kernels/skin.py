@@ -220,7 +220,7 @@ def relax_lists(
     pass or the last one: one that last changed in pass ``t <= sweep - 2``
     was merged, final, in pass ``t + 1``, and an entry a list refused once it
     refuses again (its last distance and its nearest only shrink). A voxel
-    with no such neighbour is skipped, so a pass costs little once most of
+    with no such neighbour merges nothing, so a pass costs little once most of
     the solid has settled. A racing read of a stamp on a parallel device only
     sees a newer pass, which merges more, not less. ``out_changed[0]`` counts
     voxels whose list changed.
@@ -230,19 +230,6 @@ def relax_lists(
     if reverse != 0:
         i = coords.shape[0] - 1 - tid
     c = coords[i]
-    active = int(0)
-    for dx in range(-1, 2):
-        for dy in range(-1, 2):
-            for dz in range(-1, 2):
-                j = index_map[c[0] + dx, c[1] + dy, c[2] + dz]
-                if j >= 0 and (dx != 0 or dy != 0 or dz != 0):
-                    if out_stamp[j] >= sweep - 1:
-                        active = 1
-    if active == 0:
-        # the list stands; copied so that a second (Jacobi) buffer holds it too
-        out_dist[i] = src_dist[i]
-        out_bone[i] = src_bone[i]
-        return
     ld = src_dist[i]
     lb = src_bone[i]
     any_change = int(0)
@@ -267,6 +254,7 @@ def relax_lists(
                         break
                     ld, lb, changed = list_insert(ld, lb, nb[s], d)
                     any_change = any_change | changed
+    # written even when it stands, so that a second (Jacobi) buffer holds it too
     out_dist[i] = ld
     out_bone[i] = lb
     if any_change != 0:
