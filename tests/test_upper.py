@@ -8,7 +8,7 @@ import pytest
 import autorig_warp as ar
 from autorig_warp.data import data_path
 from autorig_warp.evaluate import evaluate_roles
-from autorig_warp.upper import head_base, outside_share, section_areas, shoulder_inside
+from autorig_warp.upper_shape import head_base, outside_share, section_areas, shoulder_inside
 
 H = 100.0  # the synthetic bodies' height in voxels
 REAL = data_path().parent / "real"  # the bundled artist characters
@@ -111,8 +111,8 @@ def test_anny_body_shoulders_and_head_depth_only():
     as one, to be symmetric about the spine, turns the shoulders down about
     them with the A pose's arms, and moves the head joint in depth (what
     hangs off the head goes with it)."""
-    from autorig_warp.fit import _subtree
     from autorig_warp.chains import find_chains
+    from autorig_warp.fit import _subtree
     from autorig_warp.place import place_joints
     from autorig_warp.upper import refine_upper
 
@@ -163,7 +163,7 @@ def rigid_arm(upper_r: float, fore_r: float, joint: int = 40) -> tuple:
 
 
 def test_elbow_at_the_step_into_a_thicker_forearm():
-    from autorig_warp.upper import elbow_step
+    from autorig_warp.upper_shape import elbow_step
 
     # a short upper arm: the template's elbow (0.38 of the chain) would be at x = 42.3
     solid, path = rigid_arm(2.0, 5.0, joint=32)
@@ -175,7 +175,7 @@ def test_elbow_at_the_step_into_a_thicker_forearm():
 
 
 def test_elbow_of_an_even_arm_is_silent():
-    from autorig_warp.upper import elbow_step
+    from autorig_warp.upper_shape import elbow_step
 
     solid, path = rigid_arm(4.0, 4.0)
     assert elbow_step(solid, H, path, 0.38) is None
@@ -185,14 +185,14 @@ def test_elbow_of_an_even_arm_is_silent():
 
 
 def test_radius_is_euclidean():
-    from autorig_warp.upper import _radius
+    from autorig_warp.upper_shape import thickness_along
 
     solid, path = rigid_arm(3.0, 3.0)
-    r = _radius(solid, H, path[20:30])
+    r = thickness_along(solid, H, path[20:30])
     empty = np.argwhere(~solid[30:40])  # brute force: the nearest empty voxel of the slab about the points
     brute = np.linalg.norm(empty + [30, 0, 0] - np.floor(path[20:30])[:, None], axis=2).min(axis=1)
     assert np.allclose(r, brute) and np.allclose(r, np.sqrt(8))  # a radius-3 disc: the corner (2, 2) away
-    assert _radius(np.ones((5, 5, 5), bool), H, np.array([[2.5, 2.5, 2.5]]))[0] == 3  # the grid's edge
+    assert thickness_along(np.ones((5, 5, 5), bool), H, np.array([[2.5, 2.5, 2.5]]))[0] == 3  # the grid's edge
 
 
 def test_girdle_turns_a_third_of_the_arm():
