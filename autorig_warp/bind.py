@@ -50,7 +50,10 @@ Which choices are the paper's and which are ours:
   bone reaches (a prop) follows its nearest bone rigidly, and a vertex
   outside the solid takes the weights of the nearest vertex of its part that
   has some. The option values were chosen on the two posed anny bodies and
-  the artist characters of the benchmark (benchmarks/bench_skin.py).
+  the artist characters of the benchmark (benchmarks/bench_skin.py);
+  ``facing`` and ``span`` (and the span's 0.7 rad) on the two posed bodies
+  (dev00, dev08) and CesiumMan only, the other bodies and characters held
+  out.
 """
 
 from __future__ import annotations
@@ -72,8 +75,9 @@ DEFAULT_RESOLUTION = 150
 #: Options of the geodesic method: falloff ``alpha`` (the paper's), and ours:
 #: ``power`` on the paper's weight, relative cut ``prune``, Laplacian smoothing
 #: over ``smooth_length`` of the height in steps of ``smooth_step``,
-#: ``joint_penalty``, ``facing`` and ``span`` (see the module docstring), and ``branches``: a joint's
-#: bone runs to all its children ("all") or to the one that continues it
+#: ``joint_penalty``, ``facing`` and ``span`` (see the module docstring; 0
+#: turns each off), and ``branches``: a joint's bone runs to all its children
+#: ("all") or to the one that continues it
 #: ("main", Blender's one tail per bone; measured better on CesiumMan and
 #: KayKitMannequin, worse on RiggedFigure and MaleBaseMesh).
 GEODESIC_DEFAULTS = {"alpha": 0.5, "power": 2.0, "prune": 0.02, "smooth_length": 0.02, "smooth_step": 0.5,
