@@ -272,6 +272,8 @@ def test_vertex_normals_point_outward():
     assert np.all(np.einsum("vi,vi->v", n, mesh.vertices - centre) > 0), "a box's vertex normals point away from it"
     lone = Mesh(np.vstack([mesh.vertices, [[5.0, 5.0, 5.0]]]), mesh.faces)
     assert np.all(vertex_normals(lone)[-1] == 0), "a vertex of no face has no normal"
+    inside_out = Mesh(mesh.vertices, mesh.faces[:, ::-1])
+    assert np.allclose(vertex_normals(inside_out), n), "an inside-out mesh's normals are turned outward"
 
 
 # --------------------------------------------------------------------------

@@ -54,13 +54,21 @@ def falloff(dist: np.ndarray, height: float, alpha: float) -> np.ndarray:
 
 def vertex_normals(mesh: Mesh) -> np.ndarray:
     """(v, 3) float64 area-weighted vertex normals, unit length (zero for a
-    vertex of no face or of zero-area faces only); outward where the faces
-    wind counter-clockwise seen from outside."""
+    vertex of no face or of zero-area faces only).
+
+    Outward where the faces wind counter-clockwise seen from outside; all
+    turned when the faces enclose a negative volume about the vertices'
+    centroid (an inside-out file: the facing term needs outward normals).
+    Ours. Part by part would be finer, but a glTF mesh's parts are mostly
+    patches cut at its UV seams, whose volumes say nothing.
+    """
     tri = mesh.vertices[mesh.faces]
     cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # twice the area, along the face normal
     out = np.zeros((len(mesh.vertices), 3))
     for k in range(3):
         out += np.stack([np.bincount(mesh.faces[:, k], cross[:, i], len(out)) for i in range(3)], axis=1)
+    if len(mesh.faces) and np.einsum("fi,fi->", tri[:, 0] - mesh.vertices.mean(axis=0), cross) < 0:
+        out = -out
     norm = np.linalg.norm(out, axis=1, keepdims=True)
     return np.divide(out, norm, out=np.zeros_like(out), where=norm > 0)
 
@@ -236,6 +244,7 @@ def bind_geodesic(mesh, rig, weighted, *, max_influences, grid=None, resolution=
     n_real = len(joint_seg)  # the segments of the bones, without the seeds of bones outside the solid
     flags = segment_flags(rig, weighted, seg_b[:n_real], joint_seg)
     facing = float(opts["facing"])
+    adjacency = vertex_adjacency(mesh)
     dist, bone, found = vertex_distances(mesh.vertices, grid, solid, device=device, penalty=float(opts["joint_penalty"]),
                                          segments=(seg_a[:n_real], seg_b[:n_real], joint_seg, *flags),
                                          normals=vertex_normals(mesh) if facing > 0 else None, facing=facing,
@@ -248,7 +257,6 @@ def bind_geodesic(mesh, rig, weighted, *, max_influences, grid=None, resolution=
         full[:, columns] = dense
         dense, columns = full, np.arange(len(rig))
 
-    adjacency = vertex_adjacency(mesh)
 
     def seg_dist(points):
         per_seg = segment_distances(points, seg_a[: len(joint_seg)], seg_b[: len(joint_seg)])
