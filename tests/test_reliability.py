@@ -243,6 +243,21 @@ def test_force_replaces_the_folder_whole(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fit"], "staging folders left behind"
 
 
+def test_a_dead_runs_staging_folder_is_removed_unless_the_caller_cleans_itself(tmp_path):
+    from autorig_warp.io.atomic import _staging_prefix
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    out = tmp_path / "fit"
+    left = tmp_path / f"{_staging_prefix(out)}{int(dead.stdout)}-abcdef"  # a killed run's leftover
+    left.mkdir()
+    with atomic_folder(out, clean_stale=False) as tmp:
+        (tmp / "a.txt").write_text("a")
+    assert left.exists()  # a batch cleans its folder once, not once a mesh
+    with atomic_folder(out, force=True) as tmp:
+        (tmp / "a.txt").write_text("b")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fit"]
+
+
 def test_a_failing_writer_leaves_nothing(tmp_path):
     result = ar.fit_rig(BODY, resolution=100)
     out = tmp_path / "new" / "deeper" / "fit"

@@ -210,7 +210,9 @@ def fit_one(path, out_dir, settings: dict) -> dict:
         result = fit_rig(path, settings.get("rig") or _template(), **options)
         row["timings_s"] = {k: round(float(v), 6) for k, v in result.timings.items()}
         t = clock()
-        write_fit_folder(result, folder, force=True)
+        # leftovers of killed runs are cleaned once per batch and after each killed worker:
+        # cleaning per folder would list the whole batch folder for every mesh (quadratic)
+        write_fit_folder(result, folder, force=True, clean_stale=False)
         row["timings_s"]["write"] = round(clock() - t, 6)
         t = clock()
         row["joint_error"], note = _joint_error(path, folder / "rig.json")

@@ -60,6 +60,7 @@ def write_fit_folder(
     force: bool = False,
     figures: bool = False,
     extra_files: Mapping[str, bytes | str | Callable[[Path], None]] | None = None,
+    clean_stale: bool = True,
 ) -> list:
     """Write a fit's folder: ``rig.json``, ``rig.bvh``, with skin weights
     ``skin.npz`` and ``character.glb``, optionally the stage figures and any
@@ -84,6 +85,9 @@ def write_fit_folder(
         More files, by name relative to ``out`` (``"skin.npz"``,
         ``"motion/walk.bvh"``): bytes or str (written as UTF-8) or a callable
         that writes the file at the path it is given.
+    clean_stale : bool
+        Passed to :func:`~autorig_warp.io.atomic.atomic_folder` (a batch
+        passes False: it cleans its folder once, not once a mesh).
 
     Returns
     -------
@@ -102,7 +106,7 @@ def write_fit_folder(
     from ..io.rig import save_rig
 
     extras = {name: _check_extra(name) for name in (extra_files or {})}
-    with atomic_folder(out, force=force) as tmp:
+    with atomic_folder(out, force=force, clean_stale=clean_stale) as tmp:
         (tmp / "rig.json").write_text(json.dumps(fit_document(result), indent=1) + "\n", encoding="utf-8")
         save_rig(result.rig_in_file_frame(), tmp / "rig.bvh")
         names = ["rig.json", "rig.bvh"]

@@ -312,7 +312,7 @@ class _FolderLock:
 
 
 @contextmanager
-def atomic_folder(out, *, force: bool = False):
+def atomic_folder(out, *, force: bool = False, clean_stale: bool = True):
     """Build a folder of outputs in a hidden sibling; rename it to ``out`` at the end.
 
     Whatever happens inside the ``with`` block (an error, Ctrl-C, SIGKILL),
@@ -329,6 +329,11 @@ def atomic_folder(out, *, force: bool = False):
         the block fails).
     force : bool
         Replace an existing ``out``.
+    clean_stale : bool
+        First remove the staging folders that killed runs left beside
+        ``out`` (:func:`remove_stale`). That lists ``out``'s parent folder, so
+        a batch writing thousands of folders into one parent passes False
+        and cleans once itself (at start and after a killed worker).
 
     Yields
     ------
@@ -357,7 +362,8 @@ def atomic_folder(out, *, force: bool = False):
                 raise InputError(f"{out}: cannot make the folder {parent}: {exc.strerror}") from None
             made.append(parent)
     before = _identity(out)
-    remove_stale(out)
+    if clean_stale:
+        remove_stale(out)
     staging = out.parent / f"{_staging_prefix(out)}{os.getpid()}-{os.urandom(3).hex()}"
     try:
         staging.mkdir()
