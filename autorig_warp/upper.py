@@ -182,14 +182,18 @@ def _turn_girdle(pos: np.ndarray, tpos: np.ndarray, chains: Chains, limb) -> Non
 def _move_shoulders(fit: dict, chains: Chains, landmarks: Landmarks) -> None:
     """Each shoulder girdle turned with its arm's pose (:func:`girdle_turn`),
     then each shoulder joint where its upper-arm bone lies inside the body
-    (:func:`shoulder_inside`); the twist joints on the upper arm back onto
-    the bone at their template fractions."""
+    (:func:`shoulder_inside`), its clavicle carried along; the twist joints
+    on the upper arm back onto the bone at their template fractions."""
     rig, pos, solid, height = fit["rig"], fit["pos"], fit["solid"], fit["height"]
     idx = landmarks.index
     for side, limb in (("l", chains.arm_l), ("r", chains.arm_r)):
         _turn_girdle(pos, fit["tpos"], chains, limb)
         new = shoulder_inside(solid, height, _path(fit, idx[f"hand_{side}"]), pos[limb.upper], pos[limb.middle])
         if new is not None:
+            # the clavicle keeps its shape between the spine and the shoulder
+            # (left where the template's offset had it, it sat in a box head)
+            branch = pos[chains.branch].copy()
+            _carry(pos, limb.base, branch, pos[limb.upper].copy(), branch, new)
             pos[limb.upper] = new
         line = _chain(rig, limb)
         _relay(pos, fit["tpos"], line[:line.index(limb.middle) + 1])

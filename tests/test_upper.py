@@ -148,6 +148,14 @@ def test_artist_figure_shoulders_and_head():
     err = evaluate_roles(result.rig_in_file_frame(), ar.load_rig(path), height=float(meta["height"]))
     assert err["head"] < 1.5
     assert err["shoulder_l"] < 4.0 and err["shoulder_r"] < 4.0
+    # the clavicles came along with the shoulders: inside the torso, below the head joint
+    from autorig_warp.chains import find_chains
+    from autorig_warp.paths import to_grid
+
+    c = find_chains(result.template)
+    clav = to_grid(result.rig.positions[[*c.arm_l.base, *c.arm_r.base]], result.grid)
+    assert result.grid.solid[tuple(np.floor(clav).astype(int).T)].all()
+    assert (clav[:, 1] < to_grid(result.rig.positions[[c.head]], result.grid)[0, 1] - 5).all()
 
 
 def rigid_arm(upper_r: float, fore_r: float, joint: int = 40) -> tuple:
