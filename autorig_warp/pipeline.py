@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -84,8 +85,10 @@ METHODS = {
 }
 
 
+@functools.lru_cache(maxsize=1)
 def default_template() -> Rig:
-    """The bundled template: the mixamo rig of the neutral anny body, T-pose, metres."""
+    """The bundled template: the mixamo rig of the neutral anny body, T-pose, metres.
+    Read once per process (a :class:`Rig` is immutable: its arrays are read-only)."""
     from .data import TEMPLATE_RIG, data_path
     from .io.rig import load_rig
 
@@ -103,11 +106,13 @@ def detach_props(mesh: Mesh, grid, resolution: int, *, device: str = "cpu") -> t
 
     from .voxelize import mesh_shells, voxelize
 
+    shells, _, face_shell, _ = mesh_shells(mesh)  # voxelize asked already: kept, no cost
+    if shells <= 1:
+        return mesh, grid, 0  # one shell is kept or dropped whole: nothing to detach (no labelling)
     lab, n = ndimage.label(grid.solid, structure=np.ones((3, 3, 3), bool))
     if n <= 1:
         return mesh, grid, 0
     main = int(np.argmax(np.bincount(lab.ravel())[1:])) + 1
-    shells, _, face_shell, _ = mesh_shells(mesh)
     idx = np.floor((mesh.vertices[mesh.faces[:, 0]] - grid.origin) / grid.pitch).astype(int)
     idx = np.clip(idx, 0, np.array(grid.shape) - 1)
     in_main = lab[tuple(idx.T)] == main
