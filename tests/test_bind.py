@@ -136,12 +136,24 @@ def test_geodesic_goes_around_a_gap():
     assert sol.dist[foot, 0] > 15
 
 
-def test_joint_excess_kernel_matches_numpy():
-    """The penalty the vertex kernel adds is joint_excess (the numpy reference) times the factor."""
+def _forked():
+    """The slab and a root with three children (up, left, right): the root
+    has three segments, the children a parent."""
+    mesh, _ = _slab_three_bones()
+    rig = Rig(names=("root", "up", "left", "right"), parents=[-1, 0, 0, 0],
+              positions=[[0, 0.5, 0], [0, 0.8, 0], [-0.2, 0.35, 0], [0.2, 0.35, 0]],
+              end_sites=[[np.nan] * 3, [0, 0.95, 0], [-0.25, 0.05, 0], [0.25, 0.05, 0]])
+    return mesh, rig
+
+
+@pytest.mark.parametrize("shape", ["bar", "forked"])
+def test_joint_excess_kernel_matches_numpy(shape):
+    """The penalty the vertex kernel adds is joint_excess (the numpy reference)
+    times the factor, on single-segment bones and on a root with three."""
     from autorig_warp.skin.bones import bone_segments, joint_excess, segment_flags
     from autorig_warp.skin.geodesic import vertex_distances
 
-    mesh, rig = _bar()
+    mesh, rig = _bar() if shape == "bar" else _forked()
     grid = voxelize(mesh, 40)
     weighted = np.ones(len(rig), bool)
     a, b, o = bone_segments(rig, weighted, grid)
@@ -157,7 +169,11 @@ def test_joint_excess_kernel_matches_numpy():
             if bone0[v, k] >= 0:
                 assert abs(got[bone0[v, k]] - want[v, k]) < TOL * grid.pitch * 10, f"vertex {v}, bone {bone0[v, k]}"
     assert np.all(np.diff(np.where(np.isfinite(penal), penal, 1e30), axis=1) >= 0), "lists must stay sorted"
-    assert excess.max() > 1, "the bar's ends lie past the joint: some excess expected"
+    assert excess.max() > 1, "the ends lie past the joints: some excess expected"
+    if shape == "forked":  # below the root, past a leg segment's end: the root is penalised, though
+        # the point is between the ends of the root's segment up (the least over the segments would be 0)
+        below = (mesh.vertices[:, 1] < 0.25) & (bone0 == 0).any(axis=1)
+        assert below.any() and excess[below][bone0[below] == 0].max() > 1
 
 
 def _view_reference(points, normals, bones, seg_a, seg_b, seg_bone, child_end, facing=1.0, span=0.0):

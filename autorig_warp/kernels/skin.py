@@ -82,11 +82,16 @@ def joint_excess(
     seg_flags: wp.array(dtype=wp.vec2i),
     bone_first: wp.array(dtype=wp.int32),
 ) -> float:
-    """How far ``p`` lies past bone ``b``'s joints along its axis, the least
-    over its segments: beyond a segment's end where that is a child joint,
-    before its start where the bone has a weighted parent; 0 between (see
-    :func:`autorig_warp.skin.bones.joint_excess`, its reference)."""
-    best = float(1.0e30)
+    """How far ``p`` lies past bone ``b``'s joints along the axis of the
+    bone's segment nearest ``p`` (the first of equally near ones): beyond the
+    segment's end where that is a child joint, before its start where the
+    bone has a weighted parent; 0 between (see
+    :func:`autorig_warp.skin.bones.joint_excess`, its reference). The nearest
+    segment's, not the least over the segments: a root's segment up the
+    spine would otherwise excuse the root everywhere below it (the buttock
+    under a hip joint)."""
+    nearest = float(1.0e30)
+    best = float(0.0)
     for s in range(bone_first[b], bone_first[b + 1]):
         ab = seg_b[s] - seg_a[s]
         length = wp.length(ab)
@@ -97,9 +102,10 @@ def joint_excess(
                 excess = along - length
             if seg_flags[s][1] != 0 and along < 0.0:
                 excess = -along
-        best = wp.min(best, excess)
-    if best > 1.0e29:
-        best = 0.0
+        d = point_segment_distance(p, seg_a[s], seg_b[s])
+        if d < nearest:
+            nearest = d
+            best = excess
     return best
 
 

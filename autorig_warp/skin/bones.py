@@ -141,8 +141,10 @@ def joint_excess(points, bones, seg_a, seg_b, seg_bone, rig: Rig, weighted) -> n
     For a point and a bone, on each of the bone's segments: the distance
     along the segment's axis beyond its end when the end is a weighted
     child joint (that side is the child's), or before its start when the
-    joint has a weighted parent (that side is the parent's); the smallest
-    over the bone's segments. Zero for a point between its bone's joints.
+    joint has a weighted parent (that side is the parent's), on the bone's
+    segment nearest the point (the first of equally near ones; the least
+    over the segments would let a root's segment up the spine excuse the
+    root everywhere below it). Zero for a point between its bone's joints.
     Ours: it breaks the tie a plain distance leaves at every joint (a chin
     is as far from the neck's end as from the head's start). The bind adds
     it in its Warp kernel (``kernels.skin.joint_excess``); this is the
@@ -178,7 +180,9 @@ def joint_excess(points, bones, seg_a, seg_b, seg_bone, rig: Rig, weighted) -> n
         along = np.einsum("vwi,vwi->vw", points[:, None, :] - seg_a[s], unit[s])
         past = np.where(child_end[s], np.maximum(along - length[s], 0.0), 0.0)
         before = np.where(parent_start[s], np.maximum(-along, 0.0), 0.0)
-        excess = np.where(valid & (length[s] > 0), past + before, np.where(valid, 0.0, np.inf))
-        best = excess.min(axis=1)
-        out[:, k] = np.where(np.isfinite(best), best, 0.0)
+        excess = np.where(valid & (length[s] > 0), past + before, 0.0)
+        t = np.clip(along / np.where(length[s] > 0, length[s], 1.0), 0.0, 1.0) * (length[s] > 0)
+        gap = np.linalg.norm(points[:, None, :] - (seg_a[s] + (t * length[s])[..., None] * unit[s]), axis=2)
+        nearest = np.argmin(np.where(valid, gap, np.inf), axis=1)
+        out[:, k] = excess[np.arange(len(points)), nearest]
     return out
