@@ -51,9 +51,12 @@ __all__ = ["refine_upper", "girdle_turn", "GIRDLE_SHARE", "NECK_DEPTH"]
 #: posed by skinning with its clavicles kept still (the posed dev set's
 #: armsDown60 and armsUp60) has its shoulders where its rest pose had them:
 #: there the turn costs its upper arms 0.3-2.4 % of the height.
-GIRDLE_SHARE = 1 / 3#: The head joint's depth is the median depth of the neck's skeleton over
+GIRDLE_SHARE = 1 / 3
+
+#: The head joint's depth is the median depth of the neck's skeleton over
 #: this fraction of the height below it.
 NECK_DEPTH = 0.03
+
 
 def _path(fit: dict, b: int) -> np.ndarray:
     """The skeleton path from the chest to point b continued to the limb's
