@@ -3,7 +3,6 @@
 import json
 
 import numpy as np
-import pytest
 
 import autorig_warp as ar
 from autorig_warp.data import data_path
