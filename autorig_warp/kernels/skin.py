@@ -201,9 +201,10 @@ def relax_lists(
     reverse: int,
     sweep: int,
     band: float,
+    serial: int,
     out_dist: wp.array(dtype=vecsf),
     out_bone: wp.array(dtype=vecsi),
-    out_stamp: wp.array(dtype=wp.int32),
+    out_stamp: wp.array(dtype=wp.int64),
     out_changed: wp.array(dtype=wp.int32),
 ):
     """One relaxation pass: each voxel takes its neighbours' entries plus the
@@ -220,21 +221,37 @@ def relax_lists(
     voxels) are carried: farther ones get no weight from any falloff worth
     using, and tracking them is most of the work.
 
-    ``out_stamp[i]`` is the pass (``sweep``, counted from 1) in which voxel
-    ``i``'s list last changed, 0 for the seeds and -1 for a voxel whose list
-    is still empty. A voxel merges only the neighbours that changed in this
-    pass or the last one: one that last changed in pass ``t <= sweep - 2``
-    was merged, final, in pass ``t + 1``, and an entry a list refused once it
+    ``out_stamp[i]`` says when voxel ``i``'s list last changed, and a voxel
+    merges only the neighbours that changed since its own last visit: the
+    states before were merged then, and an entry a list refused once it
     refuses again (its last distance and its nearest only shrink). A voxel
-    with no such neighbour merges nothing, so a pass costs little once most of
-    the solid has settled. A racing read of a stamp on a parallel device only
-    sees a newer pass, which merges more, not less. ``out_changed[0]`` counts
-    voxels whose list changed.
+    with no such neighbour merges nothing, so a pass costs little once most
+    of the solid has settled. ``out_changed[0]`` counts voxels whose list
+    changed. With ``serial`` (Gauss-Seidel on the CPU, threads in order) the
+    time of a visit is ``sweep * n + tid`` (``sweep`` counted from 1, ``tid``
+    the position in the pass), so a voxel skips the neighbours it saw
+    already in this pass's order (half of them in a pass that runs the other
+    way than the last); stamps start at -1 for seeds, -3 for empty lists.
+    Otherwise (Jacobi) a stamp is the pass: a voxel merges the neighbours
+    that changed in the last pass (this one writes the other buffer), seeds
+    0, empty lists -1; a racing read of a stamp on a parallel device only
+    sees a newer pass, which merges more, not less.
     """
     tid = wp.tid()
+    n = coords.shape[0]
     i = tid
     if reverse != 0:
-        i = coords.shape[0] - 1 - tid
+        i = n - 1 - tid
+    now = wp.int64(sweep)
+    seen = wp.int64(sweep - 2)
+    if serial != 0:
+        now = wp.int64(sweep) * wp.int64(n) + wp.int64(tid)
+        seen = wp.int64(-2)
+        if sweep > 1:
+            before = i  # this voxel's position in the last pass, which ran the other way
+            if reverse == 0:
+                before = n - 1 - i
+            seen = wp.int64(sweep - 1) * wp.int64(n) + wp.int64(before)
     c = coords[i]
     ld = src_dist[i]
     lb = src_bone[i]
@@ -248,7 +265,7 @@ def relax_lists(
                 j = index_map[c[0] + dx, c[1] + dy, c[2] + dz]
                 if j < 0:
                     continue
-                if out_stamp[j] < sweep - 1:
+                if out_stamp[j] <= seen:
                     continue  # merged already, and unchanged since
                 step = wp.sqrt(float(steps))
                 nd = src_dist[j]
@@ -260,11 +277,11 @@ def relax_lists(
                         break
                     ld, lb, changed = list_insert(ld, lb, nb[s], d)
                     any_change = any_change | changed
-    # written even when it stands, so that a second (Jacobi) buffer holds it too
-    out_dist[i] = ld
-    out_bone[i] = lb
+    if any_change != 0 or serial == 0:  # a list that stands is written only to a second (Jacobi) buffer
+        out_dist[i] = ld
+        out_bone[i] = lb
     if any_change != 0:
-        out_stamp[i] = sweep
+        out_stamp[i] = now
         wp.atomic_add(out_changed, 0, 1)
 
 

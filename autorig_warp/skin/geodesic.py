@@ -83,10 +83,11 @@ def _seed_candidates(index_map: np.ndarray, seg_a, seg_b) -> np.ndarray:
     return np.unique(rows[rows >= 0]).astype(np.int32)
 
 
-def _seed_lists(grid: VoxelGrid, w_coords, index_map, seg_a, seg_b, seg_bone, device) -> tuple:
+def _seed_lists(grid: VoxelGrid, w_coords, index_map, seg_a, seg_b, seg_bone, device, serial: bool) -> tuple:
     """The voxels' lists before relaxation (the seeds' bones at their exact
-    distance, others empty) and their stamps (0 for seeds, -1 for empty
-    lists: nothing to pass on yet), as Warp arrays on ``device``."""
+    distance, others empty) and their stamps (``relax_lists``: seeds -1 and
+    empty lists -3 for serial sweeps, 0 and -1 for Jacobi ones; an empty list
+    has nothing to pass on yet), as Warp arrays on ``device``."""
     import warp as wp
 
     from ..kernels import skin as kernels
@@ -112,7 +113,8 @@ def _seed_lists(grid: VoxelGrid, w_coords, index_map, seg_a, seg_b, seg_bone, de
             outputs=[dist, bone],
             device=device,
         )
-    stamp = wp.array(np.where(bone.numpy()[:, 0] >= 0, 0, -1).astype(np.int32), dtype=wp.int32, device=device)
+    seed, empty = (-1, -3) if serial else (0, -1)
+    stamp = wp.array(np.where(bone.numpy()[:, 0] >= 0, seed, empty).astype(np.int64), dtype=wp.int64, device=device)
     return dist, bone, stamp
 
 
@@ -164,9 +166,9 @@ def solid_distances(grid: VoxelGrid, seg_a, seg_b, seg_bone, *, device="cpu", sw
         raise InputError(f"in-place (gauss-seidel) sweeps need a device that runs threads in order (the CPU), not {device}")
     w_coords = wp.array(coords, dtype=wp.vec3i, device=device)
     w_map = wp.array(index_map, dtype=wp.int32, device=device)
-    dist, bone, stamp = _seed_lists(grid, w_coords, index_map, seg_a, seg_b, seg_bone, device)
-    changed = wp.zeros(1, dtype=wp.int32, device=device)
     serial = device.is_cpu if sweep == "auto" else sweep == "gauss-seidel"
+    dist, bone, stamp = _seed_lists(grid, w_coords, index_map, seg_a, seg_b, seg_bone, device, serial)
+    changed = wp.zeros(1, dtype=wp.int32, device=device)
     if not serial:
         dist2, bone2 = wp.clone(dist), wp.clone(bone)
     passes = 0
@@ -179,7 +181,7 @@ def solid_distances(grid: VoxelGrid, seg_a, seg_b, seg_bone, *, device="cpu", sw
         wp.launch(
             kernels.relax_lists,
             dim=n,
-            inputs=[w_coords, w_map, src_d, src_b, passes % 2, passes + 1, float(band)],
+            inputs=[w_coords, w_map, src_d, src_b, passes % 2, passes + 1, float(band), int(serial)],
             outputs=[out_d, out_b, stamp, changed],
             device=device,
         )
