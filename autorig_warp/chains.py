@@ -31,7 +31,6 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import FitError, InputError
-from .fit import _subtree as subtree
 from .io.roles import _NOT_ROLE, find_roles, name_words
 from .types import Chains, Limb, Rig, RigRoles
 
@@ -94,7 +93,7 @@ def _path(rig: Rig, joint: int, stop: int) -> list:
 
 def _subtree(rig: Rig, joint: int) -> list:
     """The descendants of ``joint`` (not the joint itself)."""
-    return [int(i) for i in subtree(rig, joint) if i != joint]
+    return [int(i) for i in rig.subtree(joint) if i != joint]
 
 
 def _limb(rig: Rig, name: str, top: int, end: int, kinds: tuple) -> Limb:

@@ -24,17 +24,6 @@ LIMBS = {
 }
 
 
-def _subtree(rig: Rig, joint: int) -> np.ndarray:
-    """Indices of ``joint`` and all its descendants (parents come first)."""
-    inside = np.zeros(len(rig), bool)
-    inside[joint] = True
-    for i in range(joint + 1, len(rig)):
-        p = rig.parents[i]
-        if p >= 0 and inside[p]:
-            inside[i] = True
-    return np.flatnonzero(inside)
-
-
 def rig_ends(rig: Rig, roles: RigRoles | None = None) -> dict:
     """The rig's five end nodes, matched to the skeleton's end points (§4.4).
 
@@ -54,7 +43,7 @@ def rig_ends(rig: Rig, roles: RigRoles | None = None) -> dict:
     root = rig.positions[roles.root]
     ends = {"root": roles.root}
     for role in ("head", "hand_l", "hand_r", "foot_l", "foot_r"):
-        sub = _subtree(rig, getattr(roles, role))
+        sub = rig.subtree(getattr(roles, role))
         cand = np.concatenate([sub, sub + len(rig)])
         cand = cand[np.isfinite(pts[cand]).all(axis=1)]
         ends[role] = int(cand[np.argmax(np.linalg.norm(pts[cand] - root, axis=1))])
@@ -133,7 +122,7 @@ def scale_in_parts(rig: Rig, landmarks: Landmarks, *, eps: float | None = None, 
         inside = np.all((rig.positions >= lo) & (rig.positions <= hi), axis=1)
         box_of[inside & np.isin(chain, chains)] = role
         # fingers and toes go with their hand or foot wherever they lie
-        box_of[_subtree(rig, getattr(roles, role))] = role
+        box_of[rig.subtree(getattr(roles, role))] = role
     box_of[chain == "head"] = "head"
     box_of[roles.root] = "body"
 

@@ -57,13 +57,10 @@ def planted(heads: np.ndarray, frame_time: float, height: float, *, height_tol: 
     return out
 
 
-def _subtree(rig: Rig, top: int) -> np.ndarray:
-    """(j,) bool: ``top`` and every joint below it (parents come first)."""
+def _below(rig: Rig, top: int) -> np.ndarray:
+    """(j,) bool: ``top`` and every joint below it."""
     inside = np.zeros(len(rig), bool)
-    inside[top] = True
-    for j, p in enumerate(rig.parents):
-        if p >= 0 and inside[p]:
-            inside[j] = True
+    inside[rig.subtree(top)] = True
     return inside
 
 
@@ -156,8 +153,8 @@ def lock_feet(clip: Clip, rig: Rig, *, height_tol: float = 0.015, speed_tol: flo
         goal, weight = _goals(heads[:, foot], contacts, blend)
         frames = np.flatnonzero(weight > 0)
         r1, r2 = _two_bone(heads[frames, thigh], heads[frames, shin], heads[frames, foot], goal[frames])
-        upper = _subtree(rig, thigh) & ~_subtree(rig, shin)
-        lower = _subtree(rig, shin) & ~_subtree(rig, foot)
+        upper = _below(rig, thigh) & ~_below(rig, shin)
+        lower = _below(rig, shin) & ~_below(rig, foot)
         new[np.ix_(frames, np.flatnonzero(upper))] = np.einsum("fab,fjbc->fjac", r1, world[np.ix_(frames, np.flatnonzero(upper))])
         new[np.ix_(frames, np.flatnonzero(lower))] = np.einsum("fab,fjbc->fjac", r2 @ r1, world[np.ix_(frames, np.flatnonzero(lower))])
     local = new.copy()

@@ -27,7 +27,7 @@ from .errors import FitError, InputError
 from .paths import height_voxels
 from .types import Landmarks, SkeletonGraph, VoxelGrid
 
-__all__ = ["correspond_tree", "tree_path", "FLOOR_BAND", "FOOT_SPAN", "MIN_STANDING", "MAX_LEAN_DEG"]
+__all__ = ["correspond_tree", "tree_path", "tree_parents", "FLOOR_BAND", "FOOT_SPAN", "MIN_STANDING", "MAX_LEAN_DEG"]
 
 #: End points below this fraction of the skeleton's height stand on the floor.
 FLOOR_BAND = 0.2
@@ -48,7 +48,7 @@ LIMBED_FILL = 0.3
 COARSE = 100
 
 
-def _parents(graph: SkeletonGraph, root: int) -> np.ndarray:
+def tree_parents(graph: SkeletonGraph, root: int) -> np.ndarray:
     """Predecessor of every point on the tree walked from ``root``."""
     n = len(graph.points)
     e = graph.edges
@@ -59,7 +59,7 @@ def _parents(graph: SkeletonGraph, root: int) -> np.ndarray:
 
 def tree_path(graph: SkeletonGraph, a: int, b: int, *, parents=None) -> np.ndarray:
     """(k,) int64: the points on the tree path from point ``a`` to point ``b``."""
-    pred = _parents(graph, a) if parents is None else parents
+    pred = tree_parents(graph, a) if parents is None else parents
     path = [b]
     while path[-1] != a:
         nxt = pred[path[-1]]
@@ -71,7 +71,7 @@ def tree_path(graph: SkeletonGraph, a: int, b: int, *, parents=None) -> np.ndarr
 
 def _median(graph: SkeletonGraph, a: int, b: int, c: int) -> int:
     """The point on all three tree paths between leaves a, b and c."""
-    pa = _parents(graph, a)
+    pa = tree_parents(graph, a)
     on_ab = set(tree_path(graph, a, b, parents=pa).tolist())
     on_ac = tree_path(graph, a, c, parents=pa)
     # walking from a toward c, the last point still on a-b is where the paths part
@@ -86,7 +86,7 @@ def _feet(graph: SkeletonGraph, pos: np.ndarray, points: np.ndarray, below: floa
     not, however close they stand."""
     groups = []
     for i, p in enumerate(points.tolist()):
-        parents = _parents(graph, p)
+        parents = tree_parents(graph, p)
         same = [g for g in groups
                 if pos[tree_path(graph, p, int(points[g[0]]), parents=parents), 1].max() < below]
         groups = [g for g in groups if g not in same] + [sorted([i] + [j for g in same for j in g])]

@@ -35,9 +35,8 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError
-from .fit import _subtree
 from .paths import arc, extend_tip, height_voxels, outward, rotation, smooth, to_grid, to_world
-from .tree import _parents, tree_path
+from .tree import tree_parents, tree_path
 from .types import Chains, Landmarks, Rig, SkeletonGraph, VoxelGrid
 from .upper_shape import elbow_step, head_base, section, shoulder_inside
 
@@ -127,9 +126,9 @@ def _move_head(fit: dict, chains: Chains, landmarks: Landmarks) -> None:
         return
     n = len(rig)
     tip = ends[chains.head_tip - n] if chains.head_tip >= n else pos[chains.head_tip]
-    below = [int(j) for j in _subtree(rig, head) if j != head and j != chains.head_tip]
+    below = [int(j) for j in rig.subtree(head) if j != head and j != chains.head_tip]
     _carry(pos, below, old, tip, new, tip)
-    _carry(ends, [j for j in _subtree(rig, head) if j + n != chains.head_tip], old, tip, new, tip)
+    _carry(ends, [j for j in rig.subtree(head) if j + n != chains.head_tip], old, tip, new, tip)
     pos[head] = new
     # neck joints after the first keep their template fractions between it and the head
     joints = list(chains.neck)
@@ -262,7 +261,7 @@ def refine_upper(fitted: Rig, template: Rig, graph: SkeletonGraph, grid: VoxelGr
     chest = int(landmarks.index["chest"])
     fit = dict(rig=fitted, pos=to_grid(fitted.positions, grid), ends=to_grid(fitted.end_sites, grid),
                solid=grid.solid, height=float(height_voxels(grid)), tpos=template_points(template, chains),
-               graph=graph, chest=chest, parents=_parents(graph, chest), paths={})  # one walk of the tree, three paths
+               graph=graph, chest=chest, parents=tree_parents(graph, chest), paths={})  # one walk of the tree, three paths
     _move_head(fit, chains, landmarks)
     _centre_shoulders(fit["pos"], chains)
     _move_elbows(fit, chains, landmarks)

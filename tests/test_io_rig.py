@@ -409,3 +409,12 @@ def test_save_rig_is_atomic(tmp_path, monkeypatch):
     save_rig(rig, target)
     assert read_bvh(target).names == rig.names
     assert sorted(os.listdir(tmp_path)) == ["out.bvh"]
+
+
+def test_subtree_is_the_joint_and_its_descendants_in_rig_order():
+    rig = Rig(names=["root", "a", "b", "a1", "b1", "a2"], parents=np.array([-1, 0, 0, 1, 2, 3]),
+              positions=np.zeros((6, 3)), units="m")
+    assert rig.subtree(1).tolist() == [1, 3, 5]
+    assert rig.subtree(2).tolist() == [2, 4]
+    assert rig.subtree(0).tolist() == list(range(6))
+    assert rig.subtree(5).tolist() == [5]

@@ -111,7 +111,6 @@ def test_anny_body_shoulders_and_head_depth_only():
     them with the A pose's arms, and moves the head joint in depth (what
     hangs off the head goes with it)."""
     from autorig_warp.chains import find_chains
-    from autorig_warp.fit import _subtree
     from autorig_warp.place import place_joints
     from autorig_warp.upper import refine_upper
 
@@ -122,7 +121,7 @@ def test_anny_body_shoulders_and_head_depth_only():
     again = refine_upper(placed, template, result.graph, result.grid, result.landmarks, c)
     assert np.allclose(again.positions, result.rig.positions)  # the pipeline runs this pass
     moved = [j for limb in (c.arm_l, c.arm_r) for j in (*limb.base, limb.upper, *limb.between)]
-    moved += [int(j) for j in _subtree(template, c.head)]
+    moved += [int(j) for j in template.subtree(c.head)]
     assert np.allclose(again.positions[c.head, :2], placed.positions[c.head, :2])
     rest = ~np.isin(np.arange(len(template)), moved)
     assert np.allclose(again.positions[rest], placed.positions[rest])

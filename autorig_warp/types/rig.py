@@ -134,6 +134,17 @@ class Rig:
         """Indices of the direct children of joint ``i``."""
         return [int(c) for c in np.flatnonzero(self.parents == i)]
 
+    def subtree(self, i: int) -> np.ndarray:
+        """(n,) int: joint ``i`` and all its descendants, in rig order (one
+        pass: parents come before their children)."""
+        inside = np.zeros(len(self), bool)
+        inside[i] = True
+        for j in range(int(i) + 1, len(self)):
+            p = self.parents[j]
+            if p >= 0 and inside[p]:
+                inside[j] = True
+        return np.flatnonzero(inside)
+
     def replace(self, **changes) -> "Rig":
         """A copy with some fields changed (the record itself stays frozen)."""
         fields = dict(
