@@ -273,6 +273,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--no-dask", action="store_true")
     ap.add_argument("--no-skin", action="store_true", help="fit the rig only, as autorig fit --no-skin")
+    ap.add_argument("--compare", action="store_true",
+                    help="only the local pool against Dask (2 workers each), in turns, with their timelines")
     args = ap.parse_args(argv)
 
     from autorig_warp.data import data_path
@@ -285,6 +287,11 @@ def main(argv=None) -> int:
           f"{os.getloadavg()[0]:.1f} at the start: other work on the machine slows every row), in {tmp}")
     # the Warp kernel cache is filled once, so no way of running pays the first compile
     process_loop(paths[:1], args.resolution, tmp / "warm", _SKIN[0])
+    if args.compare:
+        from batch_timeline import compare
+
+        compare(paths, tmp, args.resolution, args.repeats, batch, local_cluster)
+        return 0
 
     print(f"\nthroughput, start-up included (fit_many: median of {args.repeats} runs, interleaved; CPU: "
           "user + system of every process, start-up included):")

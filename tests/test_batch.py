@@ -2,6 +2,7 @@
 
 import json
 import os
+import platform
 import shutil
 import signal
 import subprocess
@@ -305,6 +306,8 @@ def test_an_idle_worker_exits_at_once_and_keeps_what_it_printed():
 
 def test_dask_local_cluster_writes_the_same_bytes(tmp_path):
     distributed = pytest.importorskip("distributed")
+    from autorig_warp.batch import cluster as dask_cluster
+
     names = bodies_folder(tmp_path / "in")
     slow = tmp_path / "slow.ply"
     os.mkfifo(slow)
@@ -314,6 +317,10 @@ def test_dask_local_cluster_writes_the_same_bytes(tmp_path):
         remote = fit_many([slow, tmp_path / "in"], out=tmp_path / "dask", client=client, timeout=4, progress=False,
                           resolution=R)
         assert len(client.nthreads()) == 2  # the worker stuck on the fifo was restarted
+        # the nanny's MALLOC_TRIM_THRESHOLD_ undone in every worker, the restarted one too
+        restored = client.run(lambda: dask_cluster._WARM.get("malloc_restored"))
+        if platform.libc_ver()[0] == "glibc":
+            assert list(restored.values()) == [True, True], restored
         # by address, as `autorig fit --scheduler` does: the same batch, all done already
         again = fit_many([slow, tmp_path / "in"], out=tmp_path / "dask", scheduler=cluster.scheduler_address,
                          timeout=4, progress=False, resolution=R)
@@ -332,6 +339,17 @@ def test_dask_local_cluster_writes_the_same_bytes(tmp_path):
     workers = {r["worker"].split(" ")[0] for n, r in remote.rows.items() if n != "slow"}
     assert all(w.startswith("tcp://127.0.0.1:") for w in workers)
     assert_consistent(tmp_path / "dask")
+
+
+def test_restore_malloc_only_where_the_environment_fixed_a_threshold(monkeypatch):
+    pytest.importorskip("distributed")
+    from autorig_warp.batch.cluster import restore_malloc
+
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    monkeypatch.delenv("MALLOC_MMAP_THRESHOLD_", raising=False)
+    assert restore_malloc() is False  # glibc's dynamic thresholds are on: nothing to undo
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "65536")  # as a Dask nanny starts its worker
+    assert restore_malloc() is (platform.libc_ver()[0] == "glibc")
 
 
 def test_deadlines_skip_finished_and_restarted_tasks():

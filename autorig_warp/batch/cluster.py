@@ -16,7 +16,9 @@ a file system they all see under the same path.
 
 from __future__ import annotations
 
+import ctypes
 import heapq
+import os
 import queue
 import secrets
 import threading
@@ -27,12 +29,48 @@ from distributed.diagnostics.plugin import WorkerPlugin
 
 from .work import fit_one, restore_after_kill, warm_up, worker_id
 
-__all__ = ["DaskRunner", "WarpWarmUp", "connect"]
+__all__ = ["DaskRunner", "WarpWarmUp", "connect", "restore_malloc"]
 
 # seconds each worker spent warming up, kept in the worker process
 _WARM = {}
 # the event a task sends when it starts
 _STARTED = "autorig-fit-started"
+# glibc's mallopt parameters (malloc.h), and the ceiling of its dynamic mmap
+# threshold on 64-bit systems (DEFAULT_MMAP_THRESHOLD_MAX)
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_MMAP_THRESHOLD_MAX = 32 << 20
+
+
+def restore_malloc() -> bool:
+    """Give this process back glibc's own trade between keeping freed memory
+    and returning it, where its environment fixed a threshold.
+
+    A Dask nanny starts its worker with ``MALLOC_TRIM_THRESHOLD_=65536``
+    (``distributed.nanny.pre-spawn-environ``, so that freed memory shows in
+    its memory reports at once). Setting any threshold turns off glibc's
+    dynamic one (``mallopt(3)``, "M_MMAP_THRESHOLD"), so every array above
+    128 KiB is then a fresh ``mmap`` whose pages the kernel faults in and
+    zeroes again: a fit allocates and frees its voxel grids and weight arrays
+    mesh after mesh, and on this machine that cost 85-105 ms of system time
+    a mesh (10 ms without), about a quarter of a mesh's time
+    (``benchmarks/bench_batch.py --compare``). The thresholds set here are
+    where glibc's dynamic ones settle after large blocks were freed (mmap
+    above 32 MiB, trim above twice that), what a local pool's worker gets.
+
+    Returns
+    -------
+    bool
+        True where it set them: a threshold was in the environment and the C
+        library has ``mallopt`` (glibc; elsewhere nothing is done).
+    """
+    if not any(k in os.environ for k in ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_")):
+        return False  # the dynamic thresholds are on
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)) and bool(
+        mallopt(_M_TRIM_THRESHOLD, 2 * _MMAP_THRESHOLD_MAX))
 
 
 def connect(scheduler: str):
@@ -62,7 +100,8 @@ def connect(scheduler: str):
 class WarpWarmUp(WorkerPlugin):
     """Load the Warp kernels once per worker process (and again in a worker
     that restarts), off its event loop: a long compile must not stop its
-    heartbeats."""
+    heartbeats; and first give the worker glibc's dynamic allocation
+    thresholds back (:func:`restore_malloc`)."""
 
     name = "autorig-warm-up"
 
@@ -72,6 +111,7 @@ class WarpWarmUp(WorkerPlugin):
     async def setup(self, worker):
         import asyncio
 
+        _WARM["malloc_restored"] = restore_malloc()
         seconds = await asyncio.get_running_loop().run_in_executor(None, warm_up, self.device)
         _WARM["seconds"] = seconds
 
@@ -154,6 +194,8 @@ class DaskRunner:
         self.startup_s = []
         self.unreported = []
         self._restarts = []
+        #: name -> {"submit", "start", "result"}: time.monotonic() of each step, for profiling
+        self.timeline = {}
 
     def close(self) -> None:
         """Close the client when this runner made it (``scheduler=``)."""
@@ -166,11 +208,14 @@ class DaskRunner:
     def run(self, tasks):
         """Yield ``(task, row)`` as each task finishes."""
         client = self.client
+        self.timeline["(run)"] = {"submit": time.monotonic()}
         self._warm_workers()
+        self.timeline["(run)"]["start"] = time.monotonic()  # the workers are warm
         # both filled from the client's threads: futures that finished (their
         # done callbacks) and (time, key) of tasks that started (their events)
         finished, started = queue.Queue(), queue.Queue()
-        client.subscribe_topic(_STARTED, lambda event: started.put((time.monotonic(), event[1])))
+        client.subscribe_topic(_STARTED, lambda event: started.put((time.monotonic(), event[1], event[0])))
+        names = {}
         pending, inflight, by_key = deque(tasks), {}, {}
         clock = _Deadlines(self.timeout)
         threads, checked = self._threads(), time.monotonic()
@@ -183,9 +228,12 @@ class DaskRunner:
                     task = pending.popleft()
                     key = f"autorig-fit-{task[0]}-{secrets.token_hex(4)}"
                     fut = client.submit(_dask_task, key, *task[1:], self.settings, pure=False, key=key)
-                    inflight[fut], by_key[key] = task, fut
+                    inflight[fut], by_key[key], names[key] = task, fut, task[0]
+                    self.timeline[task[0]] = {"submit": time.monotonic()}
                     fut.add_done_callback(finished.put)
-                yield from self._next_rows(inflight, by_key, clock, finished, started)
+                for task, row in self._next_rows(inflight, by_key, clock, finished, started, names):
+                    self.timeline.setdefault(task[0], {})["result"] = time.monotonic()
+                    yield task, row
         finally:
             self._drain_finished(inflight, finished)
             for thread in self._restarts:  # a cluster left mid-restart logs errors when it closes
@@ -206,14 +254,18 @@ class DaskRunner:
             if task is not None and fut.status == "finished":
                 self.unreported.append((task, fut.result()))
 
-    def _next_rows(self, inflight: dict, by_key: dict, clock, finished: queue.Queue, started: queue.Queue) -> list:
+    def _next_rows(self, inflight: dict, by_key: dict, clock, finished: queue.Queue, started: queue.Queue,
+                   names: dict) -> list:
         """Wait (at most a second, so Ctrl-C is seen) for tasks to finish or
         to pass their limit; the rows of those."""
         while True:
             try:
-                clock.started(*started.get_nowait())
+                when, key, stamp = started.get_nowait()
             except queue.Empty:
                 break
+            clock.started(when, key)
+            # the worker's own clock (time.time()), on the driver's monotonic scale
+            self.timeline.setdefault(names.get(key), {})["start"] = stamp - time.time() + time.monotonic()
         done = []
         try:
             done.append(finished.get(timeout=clock.wait_s()))
