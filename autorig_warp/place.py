@@ -43,10 +43,11 @@ from .chains import find_chains, template_points
 from .errors import FitError, InputError
 from .io.roles import find_roles
 from .pelvis import HIP_ABOVE_WIDEST, PelvisShape, pelvis_shape
+from .seams import mesh_parts, seam_index
 from .paths import (arc, at_fraction, extend_tip, height_voxels, inside, march_out, narrowest, outward,
                     rotation, smooth, to_world)
 from .tree import tree_path
-from .types import Chains, Landmarks, Rig, SkeletonGraph, VoxelGrid
+from .types import Chains, Landmarks, Mesh, Rig, SkeletonGraph, VoxelGrid
 
 __all__ = ["place_joints", "PELVIS_ABOVE_HIPS", "CHEST_ABOVE_HIPS", "NECK_ABOVE_HIPS", "FOOT_BACK", "NECK_WINDOW"]
 
@@ -74,8 +75,9 @@ class _Fit:
     """The state of one placement: template points, fitted points (grid
     coordinates, NaN until placed), and the skeleton to lay them on."""
 
-    def __init__(self, rig: Rig, chains: Chains, graph: SkeletonGraph, grid: VoxelGrid):
+    def __init__(self, rig: Rig, chains: Chains, graph: SkeletonGraph, grid: VoxelGrid, mesh: Mesh | None = None):
         self.rig, self.chains, self.graph = rig, chains, graph
+        self.parts = mesh_parts(mesh, grid) if mesh is not None else None  # None: one shell, or no mesh
         self.n = len(rig)
         self.tpos = template_points(rig, chains)
         self.out = np.full((2 * self.n, 3), np.nan)
@@ -206,31 +208,67 @@ def _place_arm(fit: _Fit, limb, chest: int, hand: int, c_t, c_f) -> float:
 def _lay_limb(fit: _Fit, limb, path: np.ndarray, end: tuple | None = None) -> None:
     """Lay the limb's chain along ``path`` by the template's fractions, in
     two pieces split at the middle joint where the shape shows it
-    (:func:`~autorig_warp.anatomy.articulation`). With ``end`` (``(j, point)``
-    from :func:`~autorig_warp.anatomy.ankle`: the end joint between path
-    points j - 1 and j), the chain is laid in two parts, up to the end joint
-    and on from it to the tip."""
+    (:func:`_lay_limb_part`). With ``end`` (``(j, point)`` from
+    :func:`~autorig_warp.anatomy.ankle`: the end joint between path points
+    j - 1 and j), the chain is laid in two parts, up to the end joint and on
+    from it to the tip.
+
+    A seam between a multi-part mesh's shells moves the middle joint only
+    (:func:`~autorig_warp.seams.seam_index`): the end joint and the tip stay
+    where they were laid. Laid on by the template's fractions from a seam,
+    the end would take the template's proportions for the part beyond, which
+    a toon or robot breaks (RobotExpressive's big hands); and the seams at a
+    wrist are not where artists put the joint (KayKitMannequin's lies inside
+    the forearm's part, 0.02 of the height before the hand's)."""
     chain = _limb_chain(fit, limb)
     e = chain.index(limb.end)
     if end is not None and arc(fit.tpos[chain[e:]])[-1] > 0:  # a tip beyond the end joint to lay on to
         j, q = end
-        _lay_limb_part(fit, limb, np.vstack([path[:j], q]), chain[:e + 1])
+        _lay_limb_part(fit, limb, np.vstack([path[:j], q]), chain[:e + 1], seams=True)
         fit.lay(np.vstack([q, path[j:]]), chain[e:])
         return
-    _lay_limb_part(fit, limb, path, chain)
+    if not _lay_limb_part(fit, limb, path, chain, seams=False) and fit.parts is not None:
+        # laid by the template's fractions: the middle joint to a seam before the end joint
+        upto = np.vstack([path[:_segment_of(path, fit.out[limb.end])], fit.out[limb.end]])
+        s_t = arc(fit.tpos[chain[:e + 1]])
+        m = chain.index(limb.middle)
+        k = seam_index(fit.parts, upto, fit.height, s_t[m] / s_t[-1]) if s_t[-1] > 0 else None
+        if k is not None:  # else what was laid stays, bit for bit
+            fit.lay(upto[: k + 1], chain[: m + 1])
+            fit.lay(upto[k:], chain[m: e + 1])
 
 
-def _lay_limb_part(fit: _Fit, limb, path: np.ndarray, chain: list) -> None:
+def _segment_of(path: np.ndarray, q: np.ndarray) -> int:
+    """j such that ``q`` (a point laid on ``path``) lies between path points
+    j - 1 and j (1 <= j < len(path))."""
+    a, b = path[:-1], path[1:]
+    d = b - a
+    t = np.clip(np.einsum("ij,ij->i", q - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0, 1)
+    return int(np.argmin(np.linalg.norm(a + t[:, None] * d - q, axis=1))) + 1
+
+
+def _lay_limb_part(fit: _Fit, limb, path: np.ndarray, chain: list, *, seams: bool) -> bool:
     """Lay ``chain`` (from the limb's upper joint, through its middle one)
-    along ``path``, split at the middle joint where the shape shows it."""
+    along ``path``, split at the middle joint where the shape shows it:
+    where the limb narrows or bends
+    (:func:`~autorig_warp.anatomy.articulation`), else, with ``seams``, at
+    the seam between two of a multi-part mesh's shells
+    (:func:`~autorig_warp.seams.seam_index`). Returns whether it was split."""
     s_t = arc(fit.tpos[chain])
-    k = articulation(fit.solid, fit.height, path, s_t[chain.index(limb.middle)] / s_t[-1]) if s_t[-1] > 0 else None
+    if s_t[-1] == 0:
+        fit.lay(path, chain)
+        return False
+    f = s_t[chain.index(limb.middle)] / s_t[-1]
+    k = articulation(fit.solid, fit.height, path, f)
+    if k is None and seams:
+        k = seam_index(fit.parts, path, fit.height, f)
     if k is None:
         fit.lay(path, chain)
-        return
+        return False
     m = chain.index(limb.middle)
     fit.lay(path[: k + 1], chain[: m + 1])
     fit.lay(path[k:], chain[m:])
+    return True
 
 
 def _place_leg(fit: _Fit, limb, leg: np.ndarray, thigh, p_t, p_f) -> float:
@@ -328,7 +366,7 @@ def _end_made_sites(fit: _Fit, made: np.ndarray) -> None:
 
 
 def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Landmarks,
-                 chains: Chains | None = None) -> Rig:
+                 chains: Chains | None = None, *, mesh: Mesh | None = None) -> Rig:
     """Lay every rig chain along its skeleton path; joints by bone length.
 
     * Torso: root, spine (any number of joints), neck and head along the
@@ -366,6 +404,11 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
         From :func:`~autorig_warp.tree.correspond_tree` (with pelvis and chest).
     chains : Chains, optional
         Default :func:`~autorig_warp.chains.find_chains` of the rig.
+    mesh : Mesh, optional
+        The mesh the grid was made from (+Y up, the grid's frame). Where it
+        is made of several shells, a knee or elbow goes to the seam its
+        limb's path crosses (:mod:`autorig_warp.seams`); one shell, or
+        None, changes nothing.
 
     Returns
     -------
@@ -378,7 +421,7 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
     roles = rig.roles or find_roles(rig)
     rig = rig.replace(roles=roles)
     chains = chains or find_chains(rig, roles)
-    fit = _Fit(rig, chains, graph, grid)
+    fit = _Fit(rig, chains, graph, grid, mesh)
     c, idx = chains, landmarks.index
     p_t, c_t, p_f, c_f = _place_torso(fit, idx["pelvis"], idx["chest"], idx["head"])
     arm_depth = [_place_arm(fit, limb, idx["chest"], idx[f"hand_{s}"], c_t, c_f) for s, limb in (("l", c.arm_l), ("r", c.arm_r))]

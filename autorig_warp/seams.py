@@ -1,0 +1,167 @@
+"""Where a limb's separate parts meet: the seams of a multi-part mesh.
+
+A character built of separate shells (a mannequin, a robot, rigid game
+parts) is cut by its artist at the articulations: the thigh and the shin
+are two pieces that meet, or overlap, at the knee, and the joint the artist
+rigs sits at the centre of where they meet. The shape of such a limb often
+says nothing else (straight tubes: no narrowing, no bend, and proportions
+far from the template's human prior). So where a limb's path crosses from
+one shell into the next, the seam is the articulation
+(:func:`seam_index`); a mesh of one shell has no seams, and its fit is
+left as it was.
+
+Beyond the paper (its §7 asks for joints at the articulations).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .paths import arc
+from .types import Mesh, VoxelGrid
+
+__all__ = ["Shells", "mesh_parts", "seams_along", "seam_index", "SEAM_REACH", "SEAM_OVERLAP", "SEAM_SHORT", "SEAM_WINDOW",
+           "SEAM_MIN_SHARE"]
+
+#: How far from a limb's path (fraction of the body's height) a shell's
+#: vertices count as on that limb: about a thick thigh's radius.
+SEAM_REACH = 0.06
+#: Two shells along a limb whose extents overlap by at least this much
+#: (fraction of the height) are sleeved one into the other: the joint is at
+#: the overlap's centre (KayKitMannequin's thigh and shin overlap by 0.04).
+SEAM_OVERLAP = 0.015
+#: A part along a limb shorter than this (fraction of the height), between
+#: two others, is a ball or collar joint (RobotExpressive's elbows: 0.06).
+SEAM_SHORT = 0.08
+#: How far (fraction of the chain's arc length) from the template's
+#: articulation a seam is taken as that articulation.
+SEAM_WINDOW = 0.2
+#: A shell counts on a limb only if this share of its vertices lies along
+#: the path's inner part (a body shell that only caps the limb's top does
+#: not; a shin part that carries the foot beyond the ankle still does).
+SEAM_MIN_SHARE = 0.2
+
+
+class Shells:
+    """A multi-part mesh's vertices in grid coordinates and their shells.
+
+    Attributes
+    ----------
+    points : (n, 3) float64
+        Vertices in grid coordinates (voxel units, the grid's origin at 0).
+    shell : (n,) int64
+        Each vertex's shell (:func:`~autorig_warp.shells.mesh_shells`).
+    count : int
+        How many shells.
+    """
+
+    def __init__(self, points: np.ndarray, shell: np.ndarray, count: int):
+        self.points, self.shell, self.count = points, shell, count
+
+
+def mesh_parts(mesh: Mesh, grid: VoxelGrid) -> Shells | None:
+    """The shells of ``mesh`` in ``grid``'s coordinates, or None for a mesh
+    of one shell (nothing to find: its fit stays as it was).
+
+    A vertex on several shells' triangles (unwelded copies are separate
+    vertices, so this is rare) takes the shell of its first triangle.
+    """
+    from .shells import mesh_shells
+
+    count, _, face_shell, _ = mesh_shells(mesh)
+    if count < 2:
+        return None
+    shell = np.full(len(mesh.vertices), -1, np.int64)
+    shell[mesh.faces[::-1].ravel()] = np.repeat(face_shell[::-1], 3)
+    used = shell >= 0
+    points = (np.asarray(mesh.vertices, np.float64)[used] - grid.origin) / grid.pitch
+    return Shells(points, shell[used], int(count))
+
+
+def seams_along(parts: Shells, path: np.ndarray, height: float) -> np.ndarray:
+    """Arc-length positions (voxels from ``path[0]``) of the seams the path
+    crosses: where one shell along it ends and the next begins.
+
+    Each shell's vertices within :data:`SEAM_REACH` of the path, and
+    projecting inside it (not past its ends), give the shell's extent along
+    the path; a shell with less than :data:`SEAM_MIN_SHARE` of its vertices
+    there is not one of the limb's parts. Where the parts meet is the joint
+    a rigger puts there (:func:`_meeting_points`).
+
+    Parameters
+    ----------
+    parts : Shells
+    path : (k, 3) float64
+        A limb's path, grid coordinates.
+    height : float
+        The body's height in voxels.
+
+    Returns
+    -------
+    (m,) float64
+        Seam positions, ascending.
+    """
+    from scipy.spatial import cKDTree
+
+    s = arc(path)
+    if len(path) < 2 or s[-1] == 0:
+        return np.zeros(0)
+    # the path resampled at a tenth of a voxel: a vertex's nearest sample is its projection
+    fine = np.interp(np.linspace(0, s[-1], max(2, int(10 * s[-1]) + 1)), s, np.arange(len(path)))
+    lo = np.floor(fine).astype(int).clip(0, len(path) - 2)
+    t = (fine - lo)[:, None]
+    samples = (1 - t) * path[lo] + t * path[lo + 1]
+    along = np.interp(fine, np.arange(len(path)), s)
+    dist, near = cKDTree(samples).query(parts.points, distance_upper_bound=SEAM_REACH * height)
+    on = np.isfinite(dist) & (near > 0) & (near < len(samples) - 1)
+    extents = []
+    for k in range(parts.count):
+        mine = parts.shell == k
+        hit = on & mine
+        if hit.sum() < max(3, SEAM_MIN_SHARE * mine.sum()):
+            continue
+        a = along[near[hit]]
+        extents.append((float(a.min()), float(a.max())))
+    return _meeting_points(extents, height)
+
+
+def _meeting_points(extents: list, height: float) -> np.ndarray:
+    """Seams from the parts' extents along a limb (``(start, end)`` pairs,
+    voxels): a short part between two others overlapping both (a ball or
+    collar joint) is the joint, at its centre; two parts that overlap by at
+    least :data:`SEAM_OVERLAP` (one sleeved into the other) meet at the
+    centre of the overlap. Parts that only abut say nothing: a rigid part's
+    joint may lie well inside its end (RobotExpressive's knee is 0.03 of its
+    height above where its thigh and shin parts touch)."""
+    extents = sorted(extents)
+    # a part inside another along the limb (a bolt, a hip ball in its socket) is a detail
+    extents = [e for e in extents if not any(o != e and o[0] <= e[0] and e[1] <= o[1] for o in extents)]
+    seams, ball = [], set()
+    for i in range(1, len(extents) - 1):
+        (a0, a1), (b0, b1), (c0, c1) = extents[i - 1: i + 2]
+        if b1 - b0 <= SEAM_SHORT * height and b0 < a1 and c0 < b1:
+            seams.append(0.5 * (b0 + b1))
+            ball.update((i - 1, i))  # the pairs (i-1, i) and (i, i+1) are this joint
+    for i, ((a0, a1), (b0, b1)) in enumerate(zip(extents[:-1], extents[1:])):
+        if i not in ball and b1 > a1 and a1 - b0 >= SEAM_OVERLAP * height:
+            seams.append(0.5 * (b0 + a1))
+    return np.sort(np.asarray(seams, np.float64))
+
+
+def seam_index(parts: Shells | None, path: np.ndarray, height: float, fraction: float) -> int | None:
+    """Index of ``path`` at the seam nearest the template's articulation at
+    ``fraction`` of the path's arc length, within :data:`SEAM_WINDOW`; None
+    where no seam is there (one shell, or the limb is one part there)."""
+    if parts is None:
+        return None
+    s = arc(path)
+    if len(path) < 3 or s[-1] == 0:
+        return None
+    seams = seams_along(parts, path, height)
+    if len(seams) == 0:
+        return None
+    best = seams[np.argmin(np.abs(seams / s[-1] - fraction))]
+    if abs(best / s[-1] - fraction) > SEAM_WINDOW:
+        return None
+    k = int(np.argmin(np.abs(s - best)))
+    return k if 0 < k < len(path) - 1 else None
