@@ -98,11 +98,15 @@ def manifest_append_s(where: Path, rows: int = 300) -> float:
         return (time.perf_counter() - t) / rows
 
 
-def stale_scan_s(where: Path, counts=(1_000, 10_000)) -> dict:
-    """Seconds one folder's write spends looking for a killed run's leftovers
-    (:func:`autorig_warp.io.atomic.remove_stale` lists the batch folder, as
-    every ``write_fit_folder`` does) with ``count`` mesh folders already in it."""
-    from autorig_warp.io.atomic import remove_stale
+def folder_write_s(where: Path, counts=(100, 10_000)) -> dict:
+    """Seconds to write one mesh folder as a batch does (``atomic_folder``
+    with ``clean_stale=False``: build, fsync, rename) with ``count`` mesh
+    folders already beside it, and seconds of the batch's one clean-up of a
+    killed run's leftovers at its start (:func:`autorig_warp.batch.work.clean_leftovers`,
+    which lists the folder once). Since commit 964ad58 a folder's write no
+    longer lists its parent, so the first should not grow with ``count``."""
+    from autorig_warp.batch.work import clean_leftovers
+    from autorig_warp.io.atomic import atomic_folder
 
     out, made, times = where / "scan", 0, {}
     out.mkdir()
@@ -111,9 +115,13 @@ def stale_scan_s(where: Path, counts=(1_000, 10_000)) -> dict:
             (out / f"mesh_{made:06d}").mkdir()
             made += 1
         t = time.perf_counter()
-        for _ in range(5):
-            remove_stale(out / "mesh_new")
-        times[count] = (time.perf_counter() - t) / 5
+        for i in range(20):
+            with atomic_folder(out / f"new_{count}_{i}", force=True, clean_stale=False) as tmp:
+                (tmp / "rig.json").write_text("{}")
+        write = (time.perf_counter() - t) / 20
+        t = time.perf_counter()
+        clean_leftovers(out)
+        times[count] = (write, time.perf_counter() - t)
     shutil.rmtree(out)
     return times
 
@@ -329,11 +337,12 @@ def main(argv=None) -> int:
         print(f"  {what:<46} {ratio:6.2f}x  (target >= {target:.2f}x: {'met' if ratio >= target else 'NOT met'}); "
               f"CPU per mesh {a['cpu_per_mesh']:.3f} s vs {b['cpu_per_mesh']:.3f} s")
     row_s = manifest_append_s(tmp)
-    scan = stale_scan_s(tmp)
-    print("each folder written lists the batch folder for a killed run's leftovers: "
-          + ", ".join(f"{s * 1e3:.2f} ms with {n:,} folders in it" for n, s in scan.items())
-          + f" (grows with the folder: ~{max(scan.values()) / max(scan) * 1e5 * 1e3:.0f} ms a mesh at 100,000, "
-          "not counted in the extrapolation below)")
+    scan = folder_write_s(tmp)
+    print("one folder written as the batch writes it (no listing of the batch folder): "
+          + ", ".join(f"{w * 1e3:.2f} ms with {n:,} folders beside it" for n, (w, _) in scan.items())
+          + "; the batch's one clean-up at its start: "
+          + ", ".join(f"{c * 1e3:.1f} ms for {n:,} folders" for n, (_, c) in scan.items())
+          + f" (~{scan[max(scan)][1] / max(scan) * 1e5:.1f} s once at 100,000)")
     print(f"\noverheads: manifest row {row_s * 1e3:.3f} ms (append, fsync twice a second); "
           + (f"Dask scheduler, empty tasks: {rate_2:.0f}/s with 4 in flight as fit_many keeps on 2 workers "
              f"(round-trip bound), {rate:.0f}/s with 500 in flight as on a large cluster (scheduler, client "

@@ -8,6 +8,9 @@ sends an event when it starts on its thread, and the mesh's clock starts
 then, so the per-mesh time limit means the same as on the local pool. A mesh past its limit is recorded
 as timed out and its worker is restarted by its nanny (a thread cannot be
 stopped otherwise); meshes that were running on it are run again elsewhere.
+Each worker gets glibc's dynamic allocation thresholds back before its
+warm-up (:func:`restore_malloc`): with the threshold a nanny's environment
+fixes, a mesh took 1.3-1.7 times as long inside a worker as on the local pool.
 
 Workers run the same code on the same paths: ``autorig_warp`` (and its
 dependencies) installed on every worker, the inputs and the batch folder on
@@ -184,6 +187,11 @@ class DaskRunner:
         worker processes were started by whoever started the cluster).
     unreported : list of (task, row)
         Meshes that finished but were not yielded when the run was stopped.
+    timeline : dict
+        Per mesh name, ``time.monotonic()`` of its ``submit``, its ``start``
+        on the worker (the worker's clock, same machine assumed) and its
+        ``result`` reaching the driver; ``"(run)"``: the run's start and the
+        end of the workers' warm-up. For profiling (``bench_batch --compare``).
     """
 
     def __init__(self, settings: dict, *, client, timeout: float | None = None, owns_client: bool = False):
@@ -194,7 +202,6 @@ class DaskRunner:
         self.startup_s = []
         self.unreported = []
         self._restarts = []
-        #: name -> {"submit", "start", "result"}: time.monotonic() of each step, for profiling
         self.timeline = {}
 
     def close(self) -> None:
