@@ -43,7 +43,7 @@ from .chains import find_chains, template_points
 from .errors import FitError, InputError
 from .io.roles import find_roles
 from .pelvis import HIP_ABOVE_WIDEST, PelvisShape, pelvis_shape
-from .seams import mesh_parts, seam_index
+from .seams import mesh_parts, part_top, seam_index
 from .paths import (arc, at_fraction, extend_tip, height_voxels, inside, march_out, narrowest, outward,
                     rotation, smooth, to_world)
 from .tree import tree_path
@@ -292,6 +292,18 @@ def _place_leg(fit: _Fit, limb, leg: np.ndarray, thigh, p_t, p_f) -> float:
     return float(fit.out[limb.middle, 2] - fit.scale * fit.tpos[limb.middle, 2])
 
 
+def _hip_on_part(fit: _Fit, limb, leg: np.ndarray) -> None:
+    """On a leg made of parts, the hip ball at the top of the thigh's part,
+    centred across it (:func:`~autorig_warp.seams.part_top`): a multi-part
+    character's thigh turns about its own end, not at the template's offset
+    from a pelvis whose depth and height came from a human's proportions."""
+    if fit.parts is None:
+        return
+    top = part_top(fit.parts, leg, fit.height, fit.out[limb.middle])
+    if top is not None:
+        fit.out[limb.upper] = top
+
+
 def _lower_pelvis(fit: _Fit, shape: PelvisShape | None, p_t, p_f) -> np.ndarray:
     """The pelvis point, moved down where the template's hip balls would sit
     more than :data:`~autorig_warp.pelvis.HIP_ABOVE_WIDEST` above the
@@ -431,6 +443,8 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
     thighs = (shape.thigh_l, shape.thigh_r) if shape is not None else (None, None)
     leg_depth = [_place_leg(fit, limb, leg, thigh, p_t, p_f) for limb, leg, thigh in zip((c.leg_l, c.leg_r), legs, thighs)]
     p_f, c_f = _shift_depth(fit, arm_depth, leg_depth, p_t, c_t, p_f, c_f)
+    for limb, leg in zip((c.leg_l, c.leg_r), legs):
+        _hip_on_part(fit, limb, leg)
     out, t, n = fit.out, fit.tpos, fit.n
     for limb, a_t, a_f in ((c.arm_l, c_t, c_f), (c.arm_r, c_t, c_f), (c.leg_l, p_t, p_f), (c.leg_r, p_t, p_f)):
         fit.follow(a_t, t[limb.upper], a_f, out[limb.upper], limb.base)  # clavicles keep the template's shape

@@ -78,15 +78,13 @@ def mesh_parts(mesh: Mesh, grid: VoxelGrid) -> Shells | None:
     return Shells(points, shell[used], int(count))
 
 
-def seams_along(parts: Shells, path: np.ndarray, height: float) -> np.ndarray:
-    """Arc-length positions (voxels from ``path[0]``) of the seams the path
-    crosses: where one shell along it ends and the next begins.
+def limb_parts(parts: Shells, path: np.ndarray, height: float) -> list:
+    """The shells along a limb's path and their extents along it.
 
     Each shell's vertices within :data:`SEAM_REACH` of the path, and
     projecting inside it (not past its ends), give the shell's extent along
     the path; a shell with less than :data:`SEAM_MIN_SHARE` of its vertices
-    there is not one of the limb's parts. Where the parts meet is the joint
-    a rigger puts there (:func:`_meeting_points`).
+    there is not one of the limb's parts.
 
     Parameters
     ----------
@@ -98,14 +96,15 @@ def seams_along(parts: Shells, path: np.ndarray, height: float) -> np.ndarray:
 
     Returns
     -------
-    (m,) float64
-        Seam positions, ascending.
+    list of (float, float, int)
+        Each part's start and end (voxels of arc length from ``path[0]``)
+        and its shell.
     """
     from scipy.spatial import cKDTree
 
     s = arc(path)
     if len(path) < 2 or s[-1] == 0:
-        return np.zeros(0)
+        return []
     # the path resampled at a tenth of a voxel: a vertex's nearest sample is its projection
     fine = np.interp(np.linspace(0, s[-1], max(2, int(10 * s[-1]) + 1)), s, np.arange(len(path)))
     lo = np.floor(fine).astype(int).clip(0, len(path) - 2)
@@ -121,8 +120,84 @@ def seams_along(parts: Shells, path: np.ndarray, height: float) -> np.ndarray:
         if hit.sum() < max(3, SEAM_MIN_SHARE * mine.sum()):
             continue
         a = along[near[hit]]
-        extents.append((float(a.min()), float(a.max())))
-    return _meeting_points(extents, height)
+        extents.append((float(a.min()), float(a.max()), k))
+    return extents
+
+
+def seams_along(parts: Shells, path: np.ndarray, height: float) -> np.ndarray:
+    """Arc-length positions (voxels from ``path[0]``) of the seams the path
+    crosses: where one shell along it ends and the next begins
+    (:func:`limb_parts`, :func:`_meeting_points`).
+
+    Parameters
+    ----------
+    parts : Shells
+    path : (k, 3) float64
+        A limb's path, grid coordinates.
+    height : float
+        The body's height in voxels.
+
+    Returns
+    -------
+    (m,) float64
+        Seam positions, ascending.
+    """
+    if len(path) < 2 or arc(path)[-1] == 0:
+        return np.zeros(0)
+    return _meeting_points([e[:2] for e in limb_parts(parts, path, height)], height)
+
+
+def part_top(parts: Shells, path: np.ndarray, height: float, joint: np.ndarray) -> np.ndarray | None:
+    """The upper end of the limb part that carries ``joint`` (a knee on
+    ``path``, the leg's path from the pelvis), centred across the part: where
+    a multi-part leg's hip ball is (the top of its thigh part), or None where
+    the leg is not in parts there.
+
+    The part is the one about the joint that reaches highest up the path,
+    with another part meeting it below (overlapping it, or within
+    :data:`SEAM_SHORT` of its end). Its top is its farthest vertex from the
+    joint toward the path's start, and the centre across is the middle of
+    its vertices' spread perpendicular to the part's axis (the path's
+    direction along the part's lower half).
+    """
+    s = arc(path)
+    if len(path) < 3 or s[-1] == 0:
+        return None
+    at = s[_nearest_on(path, joint)]
+    found = limb_parts(parts, path, height)
+    tol = 0.01 * height
+    holding = [e for e in found if e[0] - tol <= at <= e[1] + tol]
+    if not holding:
+        return None
+    lo, hi, k = min(holding)
+    if not any(o[0] > lo and o[1] > hi and o[0] <= hi + SEAM_SHORT * height for o in found):
+        return None  # nothing meets it below: the whole leg is one part
+    pts = parts.points[parts.shell == k]
+    # the part's axis: the path along its lower half (at its top the path
+    # bends in toward the pelvis; its vertices' spread leans where they are dense)
+    up = path[np.searchsorted(s, 0.5 * (lo + hi))] - path[min(np.searchsorted(s, hi), len(path) - 1)]
+    if np.linalg.norm(up) == 0:
+        return None
+    up = up / np.linalg.norm(up)
+    rel = pts - joint
+    centre = np.asarray(joint, np.float64)
+    for axis in (up, *_perpendicular(up)):
+        x = rel @ axis
+        # along the axis: the part's top; across it: the middle of its spread
+        centre = centre + (x.max() if axis is up else 0.5 * (x.min() + x.max())) * axis
+    return centre
+
+
+def _nearest_on(path: np.ndarray, q: np.ndarray) -> int:
+    """Index of the path point nearest ``q``."""
+    return int(np.argmin(np.linalg.norm(path - q, axis=1)))
+
+
+def _perpendicular(u: np.ndarray) -> tuple:
+    """Two unit vectors perpendicular to the unit ``u`` and to each other."""
+    a = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    return a, np.cross(u, a)
 
 
 def _meeting_points(extents: list, height: float) -> np.ndarray:

@@ -128,3 +128,18 @@ def test_knee_goes_to_the_seam_of_a_two_part_leg(body_fit):
     assert np.linalg.norm(seamed.positions[c.leg_l.middle] - knee_at) < 2.5 * pitch
     assert np.linalg.norm(plain.positions[c.leg_l.middle] - knee_at) > 4 * pitch  # the test moves it
     assert np.array_equal(seamed.positions[c.leg_r.middle], plain.positions[c.leg_r.middle])
+
+
+def test_hip_at_the_top_of_the_thigh_part():
+    # thigh 22..50 centred at x = z = 20, a path that runs in from a pelvis
+    # off to the side: the hip is the thigh's top, centred across it
+    from autorig_warp.seams import part_top
+
+    parts = mesh_parts(_mesh(_tube(22, 50), _tube(0, 28, 3.5)), _grid())
+    y = np.linspace(60, -5, 66)
+    path = np.column_stack([20.0 - 8.0 * np.clip((y - 45) / 15, 0, 1), y, np.full_like(y, 20.0)])
+    knee = path[np.argmin(np.abs(y - 25))]
+    assert part_top(parts, path, HEIGHT, knee) == pytest.approx([20.0, 50.0, 20.0], abs=0.5)
+    # a leg of one part (nothing meets it below) has no thigh part to go by
+    whole = mesh_parts(_mesh(_tube(0, 50), _tube(60, 70).apply_translation([30.0, 0, 0])), _grid())
+    assert part_top(whole, path, HEIGHT, knee) is None
