@@ -29,6 +29,11 @@ cross-section grows into the foot, and the pelvis point lies
 :data:`PELVIS_DROP` below the skeleton's leg-torso junction, or lower where
 that would put the hip balls high above the pelvis's widest slice; the hip
 balls are across at the thighs' centres (:mod:`autorig_warp.pelvis`).
+On a mesh made of several shells (a mannequin, a robot), whose limbs are
+often straight tubes that show neither, a knee or elbow goes to the seam
+where the limb's parts meet, and a hip ball to the top of the thigh's part
+(:mod:`autorig_warp.seams`); a mesh of one shell is placed as before, bit
+for bit.
 
 All the work is in voxel units (:mod:`autorig_warp.paths`), so the fit does
 not depend on where the mesh stands or on its unit.
@@ -395,7 +400,9 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
       pelvis's widest slice), across at the thigh's centre; then twists
       and knee along the path to the ankle, which goes where the leg's
       cross-section grows into the foot (else by the template's
-      fractions), and on to the toe tip.
+      fractions), and on to the toe tip. With a multi-part ``mesh``, the
+      knee goes to the seam between the leg's parts and the hip ball to
+      the top of the thigh's part, where the parts show them.
     * The torso's depth comes from the limbs (:func:`_shift_depth`).
     * Clavicles and hip bones follow the chest-to-shoulder and
       pelvis-to-hip similarity; fingers, toes and the head's children follow
