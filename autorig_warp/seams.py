@@ -21,7 +21,7 @@ from .paths import arc
 from .types import Mesh, VoxelGrid
 
 __all__ = ["Shells", "mesh_parts", "seams_along", "seam_index", "SEAM_REACH", "SEAM_OVERLAP", "SEAM_SHORT", "SEAM_WINDOW",
-           "SEAM_MIN_SHARE"]
+           "SEAM_MIN_SHARE", "SEAM_OWN", "limb_parts", "part_top"]
 
 #: How far from a limb's path (fraction of the body's height) a shell's
 #: vertices count as on that limb: about a thick thigh's radius.
@@ -30,6 +30,10 @@ SEAM_REACH = 0.06
 #: (fraction of the height) are sleeved one into the other: the joint is at
 #: the overlap's centre (KayKitMannequin's thigh and shin overlap by 0.04).
 SEAM_OVERLAP = 0.015
+#: The thigh's part whose top is the hip ball lies along its own leg: at
+#: least this share of its vertices (a shell over both legs, or over the
+#: hips too, such as trousers, is not a thigh).
+SEAM_OWN = 0.8
 #: A part along a limb shorter than this (fraction of the height), between
 #: two others, is a ball or collar joint (RobotExpressive's elbows: 0.06).
 SEAM_SHORT = 0.08
@@ -96,9 +100,9 @@ def limb_parts(parts: Shells, path: np.ndarray, height: float) -> list:
 
     Returns
     -------
-    list of (float, float, int)
-        Each part's start and end (voxels of arc length from ``path[0]``)
-        and its shell.
+    list of (float, float, int, float)
+        Each part's start and end (voxels of arc length from ``path[0]``),
+        its shell, and the share of the shell's vertices on the limb.
     """
     from scipy.spatial import cKDTree
 
@@ -120,7 +124,7 @@ def limb_parts(parts: Shells, path: np.ndarray, height: float) -> list:
         if hit.sum() < max(3, SEAM_MIN_SHARE * mine.sum()):
             continue
         a = along[near[hit]]
-        extents.append((float(a.min()), float(a.max()), k))
+        extents.append((float(a.min()), float(a.max()), k, float(hit.sum() / mine.sum())))
     return extents
 
 
@@ -154,6 +158,7 @@ def part_top(parts: Shells, path: np.ndarray, height: float, joint: np.ndarray) 
     the leg is not in parts there.
 
     The part is the one about the joint that reaches highest up the path,
+    the leg's own (at least :data:`SEAM_OWN` of its vertices along it),
     with another part meeting it below (overlapping it, or within
     :data:`SEAM_SHORT` of its end). Its top is its farthest vertex from the
     joint toward the path's start, and the centre across is the middle of
@@ -169,7 +174,9 @@ def part_top(parts: Shells, path: np.ndarray, height: float, joint: np.ndarray) 
     holding = [e for e in found if e[0] - tol <= at <= e[1] + tol]
     if not holding:
         return None
-    lo, hi, k = min(holding)
+    lo, hi, k, share = min(holding)
+    if share < SEAM_OWN:
+        return None  # a part shared with more (trousers over both legs): its top is not this hip
     if not any(o[0] > lo and o[1] > hi and o[0] <= hi + SEAM_SHORT * height for o in found):
         return None  # nothing meets it below: the whole leg is one part
     pts = parts.points[parts.shell == k]

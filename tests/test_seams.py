@@ -143,3 +143,19 @@ def test_hip_at_the_top_of_the_thigh_part():
     # a leg of one part (nothing meets it below) has no thigh part to go by
     whole = mesh_parts(_mesh(_tube(0, 50), _tube(60, 70).apply_translation([30.0, 0, 0])), _grid())
     assert part_top(whole, path, HEIGHT, knee) is None
+
+
+def test_trousers_over_both_legs_are_not_a_thigh():
+    # one shell over both thighs (shoes below): its top is not this hip
+    from autorig_warp.seams import part_top
+
+    left, right = _tube(22, 50), _tube(22, 50).apply_translation([30.0, 0, 0])
+    both = trimesh.util.concatenate([left, right])
+    # a triangle across the crotch joins the two legs into one shell
+    top_l = int(np.argmax(left.vertices[:, 1]))
+    tops_r = len(left.vertices) + np.argsort(-right.vertices[:, 1])[:2]
+    faces = np.vstack([both.faces, [[top_l, *tops_r]]])
+    trousers = trimesh.Trimesh(both.vertices, faces, process=False)
+    parts = mesh_parts(_mesh(trousers, _tube(0, 28, 3.5), _tube(0, 28, 3.5).apply_translation([30.0, 0, 0])), _grid())
+    assert parts is not None and parts.count == 3
+    assert part_top(parts, _leg(), HEIGHT, np.array([20.0, 25.0, 20.0])) is None
