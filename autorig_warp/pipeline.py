@@ -26,8 +26,9 @@ class Method:
     correspond : callable
         ``(graph, grid) -> Landmarks`` (§4.4 or the tree's correspondence).
     place : callable
-        ``(template, scaled, graph, grid, landmarks, chains) -> Rig``: the
-        fitted rig, +Y up, from the template and its §5.1 scaling.
+        ``(template, scaled, graph, grid, landmarks, chains, mesh) -> Rig``:
+        the fitted rig, +Y up, from the template and its §5.1 scaling (the
+        mesh, turned +Y up and without props, for what its parts say).
     stage : str
         The name its placement is timed under.
     detach_props : bool
@@ -53,7 +54,7 @@ def _paper_correspond(graph, grid):
     return correspond(graph, grid)
 
 
-def _paper_place(template, scaled, graph, grid, landmarks, chains):
+def _paper_place(template, scaled, graph, grid, landmarks, chains, mesh):
     from .fit import adjust_joints
 
     return adjust_joints(scaled, graph)
@@ -65,12 +66,13 @@ def _tree_correspond(graph, grid):
     return correspond_tree(graph, grid)
 
 
-def _articulated_place(template, scaled, graph, grid, landmarks, chains):
+def _articulated_place(template, scaled, graph, grid, landmarks, chains, mesh):
     from .place import place_joints
     from .upper import refine_upper
 
+    # the mesh's parts: on a multi-part mesh the seams between them are the articulations
+    fitted = place_joints(template, graph, grid, landmarks, chains, mesh=mesh)
     # the shoulders, elbows and head where the shape puts them, timed with the placement
-    fitted = place_joints(template, graph, grid, landmarks, chains)
     return refine_upper(fitted, template, graph, grid, landmarks, chains)
 
 
@@ -260,7 +262,7 @@ def fit_rig(
     scaled = scale_in_parts(template, landmarks)
     timings["scale"] = clock() - t
     t = clock()
-    fitted = how.place(template, scaled, graph, grid, landmarks, chains)
+    fitted = how.place(template, scaled, graph, grid, landmarks, chains, mesh)
     timings[how.stage] = clock() - t
     finger_report = None
     if how.fingers and fingers:
