@@ -115,8 +115,14 @@ def limb_parts(parts: Shells, path: np.ndarray, height: float) -> list:
     t = (fine - lo)[:, None]
     samples = (1 - t) * path[lo] + t * path[lo + 1]
     along = np.interp(fine, np.arange(len(path)), s)
-    dist, near = cKDTree(samples).query(parts.points, distance_upper_bound=SEAM_REACH * height)
-    on = np.isfinite(dist) & (near > 0) & (near < len(samples) - 1)
+    reach = SEAM_REACH * height
+    # only the vertices in the path's box, widened by the reach, can be on it
+    box = np.all((parts.points >= samples.min(axis=0) - reach) & (parts.points <= samples.max(axis=0) + reach), axis=1)
+    near = np.full(len(parts.points), -1)
+    dist, near[box] = cKDTree(samples).query(parts.points[box], distance_upper_bound=reach)
+    on = np.zeros(len(parts.points), bool)
+    on[box] = np.isfinite(dist)
+    on &= (near > 0) & (near < len(samples) - 1)
     extents = []
     for k in range(parts.count):
         mine = parts.shell == k
