@@ -48,7 +48,7 @@ from .chains import find_chains, template_points
 from .errors import FitError, InputError
 from .io.roles import find_roles
 from .pelvis import HIP_ABOVE_WIDEST, PelvisShape, pelvis_shape
-from .seams import mesh_parts, part_top, seam_index
+from .seams import mesh_parts, part_top, seam_index, torso_bottom
 from .paths import (arc, at_fraction, extend_tip, height_voxels, inside, march_out, narrowest, outward,
                     rotation, smooth, to_world)
 from .tree import tree_path
@@ -297,16 +297,31 @@ def _place_leg(fit: _Fit, limb, leg: np.ndarray, thigh, p_t, p_f) -> float:
     return float(fit.out[limb.middle, 2] - fit.scale * fit.tpos[limb.middle, 2])
 
 
-def _hip_on_part(fit: _Fit, limb, leg: np.ndarray) -> None:
+def _hip_on_part(fit: _Fit, limb, leg: np.ndarray) -> bool:
     """On a leg made of parts, the hip ball at the top of the thigh's part,
     centred across it (:func:`~autorig_warp.seams.part_top`): a multi-part
     character's thigh turns about its own end, not at the template's offset
-    from a pelvis whose depth and height came from a human's proportions."""
+    from a pelvis whose depth and height came from a human's proportions.
+    Returns whether the hip was moved."""
     if fit.parts is None:
-        return
+        return False
     top = part_top(fit.parts, leg, fit.height, fit.out[limb.middle])
     if top is not None:
         fit.out[limb.upper] = top
+    return top is not None
+
+
+def _root_at_crotch(fit: _Fit, pelvis: int, chest: int) -> None:
+    """Where both legs are parts of their own (:func:`_hip_on_part`), the
+    root down to the bottom of the torso's part, the crotch
+    (:func:`~autorig_warp.seams.torso_bottom`), if that is lower and above
+    the knees."""
+    c = fit.chains
+    spine = smooth(outward(fit.gpos[tree_path(fit.graph, pelvis, chest)]))
+    y = torso_bottom(fit.parts, spine)
+    knees = float(np.max(fit.out[[c.leg_l.middle, c.leg_r.middle], 1]))
+    if y is not None and knees < y < fit.out[c.root, 1]:  # a torso part down to the knees is not a torso
+        fit.out[c.root, 1] = y
 
 
 def _lower_pelvis(fit: _Fit, shape: PelvisShape | None, p_t, p_f) -> np.ndarray:
@@ -450,8 +465,8 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
     thighs = (shape.thigh_l, shape.thigh_r) if shape is not None else (None, None)
     leg_depth = [_place_leg(fit, limb, leg, thigh, p_t, p_f) for limb, leg, thigh in zip((c.leg_l, c.leg_r), legs, thighs)]
     p_f, c_f = _shift_depth(fit, arm_depth, leg_depth, p_t, c_t, p_f, c_f)
-    for limb, leg in zip((c.leg_l, c.leg_r), legs):
-        _hip_on_part(fit, limb, leg)
+    if all([_hip_on_part(fit, limb, leg) for limb, leg in zip((c.leg_l, c.leg_r), legs)]):
+        _root_at_crotch(fit, idx["pelvis"], idx["chest"])
     out, t, n = fit.out, fit.tpos, fit.n
     for limb, a_t, a_f in ((c.arm_l, c_t, c_f), (c.arm_r, c_t, c_f), (c.leg_l, p_t, p_f), (c.leg_r, p_t, p_f)):
         fit.follow(a_t, t[limb.upper], a_f, out[limb.upper], limb.base)  # clavicles keep the template's shape
