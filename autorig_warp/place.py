@@ -31,9 +31,9 @@ that would put the hip balls high above the pelvis's widest slice; the hip
 balls are across at the thighs' centres (:mod:`autorig_warp.pelvis`).
 On a mesh made of several shells (a mannequin, a robot), whose limbs are
 often straight tubes that show neither, a knee or elbow goes to the seam
-where the limb's parts meet, and a hip ball to the top of the thigh's part
-(:mod:`autorig_warp.seams`); a mesh of one shell is placed as before, bit
-for bit.
+where the limb's parts meet, a hip ball to the top of the thigh's part and
+the root to the crotch (:mod:`autorig_warp.seams`); a mesh of one shell is
+placed as before, bit for bit.
 
 All the work is in voxel units (:mod:`autorig_warp.paths`), so the fit does
 not depend on where the mesh stands or on its unit.
@@ -48,7 +48,7 @@ from .chains import find_chains, template_points
 from .errors import FitError, InputError
 from .io.roles import find_roles
 from .pelvis import HIP_ABOVE_WIDEST, PelvisShape, pelvis_shape
-from .seams import mesh_parts, part_top, seam_index, torso_bottom
+from .seams import mesh_parts, part_top, seam_index, segment_of, torso_bottom
 from .paths import (arc, at_fraction, extend_tip, height_voxels, inside, march_out, narrowest, outward,
                     rotation, smooth, to_world)
 from .tree import tree_path
@@ -234,22 +234,13 @@ def _lay_limb(fit: _Fit, limb, path: np.ndarray, end: tuple | None = None) -> No
         return
     if not _lay_limb_part(fit, limb, path, chain, seams=False) and fit.parts is not None:
         # laid by the template's fractions: the middle joint to a seam before the end joint
-        upto = np.vstack([path[:_segment_of(path, fit.out[limb.end])], fit.out[limb.end]])
+        upto = np.vstack([path[:segment_of(path, fit.out[limb.end])], fit.out[limb.end]])
         s_t = arc(fit.tpos[chain[:e + 1]])
         m = chain.index(limb.middle)
         k = seam_index(fit.parts, upto, fit.height, s_t[m] / s_t[-1]) if s_t[-1] > 0 else None
         if k is not None:  # else what was laid stays, bit for bit
             fit.lay(upto[: k + 1], chain[: m + 1])
             fit.lay(upto[k:], chain[m: e + 1])
-
-
-def _segment_of(path: np.ndarray, q: np.ndarray) -> int:
-    """j such that ``q`` (a point laid on ``path``) lies between path points
-    j - 1 and j (1 <= j < len(path))."""
-    a, b = path[:-1], path[1:]
-    d = b - a
-    t = np.clip(np.einsum("ij,ij->i", q - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0, 1)
-    return int(np.argmin(np.linalg.norm(a + t[:, None] * d - q, axis=1))) + 1
 
 
 def _lay_limb_part(fit: _Fit, limb, path: np.ndarray, chain: list, *, seams: bool) -> bool:
@@ -297,30 +288,22 @@ def _place_leg(fit: _Fit, limb, leg: np.ndarray, thigh, p_t, p_f) -> float:
     return float(fit.out[limb.middle, 2] - fit.scale * fit.tpos[limb.middle, 2])
 
 
-def _hip_on_part(fit: _Fit, limb, leg: np.ndarray) -> bool:
-    """On a leg made of parts, the hip ball at the top of the thigh's part,
-    centred across it (:func:`~autorig_warp.seams.part_top`): a multi-part
-    character's thigh turns about its own end, not at the template's offset
-    from a pelvis whose depth and height came from a human's proportions.
-    Returns whether the hip was moved."""
-    if fit.parts is None:
-        return False
-    top = part_top(fit.parts, leg, fit.height, fit.out[limb.middle])
-    if top is not None:
-        fit.out[limb.upper] = top
-    return top is not None
-
-
-def _root_at_crotch(fit: _Fit, pelvis: int, chest: int) -> None:
-    """Where both legs are parts of their own (:func:`_hip_on_part`), the
-    root down to the bottom of the torso's part, the crotch
-    (:func:`~autorig_warp.seams.torso_bottom`), if that is lower and above
-    the knees."""
+def _legs_in_parts(fit: _Fit, legs: list, pelvis: int, chest: int) -> None:
+    """On legs made of parts, each hip ball at the top of its thigh's part,
+    centred across it (:func:`~autorig_warp.seams.part_top`; a multi-part
+    thigh turns about its own end, not at the template's offset from a
+    pelvis placed by a human's proportions); where both are, the root down
+    to the bottom of the torso's part, the crotch, if that is lower and
+    above the knees (:func:`~autorig_warp.seams.torso_bottom`)."""
     c = fit.chains
-    spine = smooth(outward(fit.gpos[tree_path(fit.graph, pelvis, chest)]))
-    y = torso_bottom(fit.parts, spine)
-    knees = float(np.max(fit.out[[c.leg_l.middle, c.leg_r.middle], 1]))
-    if y is not None and knees < y < fit.out[c.root, 1]:  # a torso part down to the knees is not a torso
+    tops = [part_top(fit.parts, leg, fit.height, fit.out[limb.middle]) for limb, leg in zip((c.leg_l, c.leg_r), legs)]
+    for limb, top in zip((c.leg_l, c.leg_r), tops):
+        if top is not None:
+            fit.out[limb.upper] = top
+    if any(top is None for top in tops):
+        return
+    y = torso_bottom(fit.parts, smooth(outward(fit.gpos[tree_path(fit.graph, pelvis, chest)])))
+    if y is not None and float(np.max(fit.out[[c.leg_l.middle, c.leg_r.middle], 1])) < y < fit.out[c.root, 1]:
         fit.out[c.root, 1] = y
 
 
@@ -465,8 +448,8 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
     thighs = (shape.thigh_l, shape.thigh_r) if shape is not None else (None, None)
     leg_depth = [_place_leg(fit, limb, leg, thigh, p_t, p_f) for limb, leg, thigh in zip((c.leg_l, c.leg_r), legs, thighs)]
     p_f, c_f = _shift_depth(fit, arm_depth, leg_depth, p_t, c_t, p_f, c_f)
-    if all([_hip_on_part(fit, limb, leg) for limb, leg in zip((c.leg_l, c.leg_r), legs)]):
-        _root_at_crotch(fit, idx["pelvis"], idx["chest"])
+    if fit.parts is not None:
+        _legs_in_parts(fit, legs, idx["pelvis"], idx["chest"])
     out, t, n = fit.out, fit.tpos, fit.n
     for limb, a_t, a_f in ((c.arm_l, c_t, c_f), (c.arm_r, c_t, c_f), (c.leg_l, p_t, p_f), (c.leg_r, p_t, p_f)):
         fit.follow(a_t, t[limb.upper], a_f, out[limb.upper], limb.base)  # clavicles keep the template's shape

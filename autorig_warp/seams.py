@@ -21,7 +21,7 @@ from .paths import arc
 from .types import Mesh, VoxelGrid
 
 __all__ = ["Shells", "mesh_parts", "seams_along", "seam_index", "SEAM_REACH", "SEAM_OVERLAP", "SEAM_SHORT", "SEAM_WINDOW",
-           "SEAM_MIN_SHARE", "SEAM_OWN", "limb_parts", "part_top", "torso_bottom"]
+           "SEAM_MIN_SHARE", "SEAM_OWN", "limb_parts", "part_top", "torso_bottom", "segment_of"]
 
 #: How far from a limb's path (fraction of the body's height) a shell's
 #: vertices count as on that limb: about a thick thigh's radius.
@@ -222,6 +222,15 @@ def torso_bottom(parts: Shells, spine: np.ndarray) -> float | None:
         if held > 0 and (held, -float(np.prod(hi - lo))) > key:
             best, key = float(lo[1]), (held, -float(np.prod(hi - lo)))
     return best
+
+
+def segment_of(path: np.ndarray, q: np.ndarray) -> int:
+    """j such that ``q`` (a point laid on ``path``) lies between path points
+    j - 1 and j (1 <= j < len(path))."""
+    a, b = path[:-1], path[1:]
+    d = b - a
+    t = np.clip(np.einsum("ij,ij->i", q - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0, 1)
+    return int(np.argmin(np.linalg.norm(a + t[:, None] * d - q, axis=1))) + 1
 
 
 def _nearest_on(path: np.ndarray, q: np.ndarray) -> int:
