@@ -88,7 +88,9 @@ class _Timeline:
                "tail_s": self.t1 - max(self.arrived.values())}
         if queue_s:
             out.update(submit_to_start_ms=med(queue_s), finish_to_result_ms=med(back_s))
-        out["startup_s"] = "/".join(f"{u:.2f}" for u in getattr(self.runner, "startup_s", []))
+        ups = getattr(self.runner, "startup_s", [])
+        if ups:
+            out["startup_s"] = "/".join(f"{u:.2f}" for u in ups)
         if "(run)" in tl:
             out["warm_s"] = tl["(run)"]["start"] - tl["(run)"]["submit"]
         return out
@@ -154,7 +156,7 @@ def compare(paths, tmp: Path, resolution: int, repeats: int, batch, local_cluste
     LocalCluster of 2 one-thread workers)."""
     import distributed
 
-    ratios, before_ratios = [], []
+    ratios, before_ratios, cpu = [], [], {"dask": [], "before": []}
     for k in range(repeats):
         load = os.getloadavg()
         c = tree_cpu_s()
@@ -174,6 +176,8 @@ def compare(paths, tmp: Path, resolution: int, repeats: int, batch, local_cluste
         ratios.append(t_local / t_dask)
         before_ratios.append(t_local / t_before)
         n = len(paths)
+        cpu["dask"].append(c_dask / c_local)
+        cpu["before"].append(c_before / c_local)
         print(f"  run {k}: load average {load[0]:.2f} {load[1]:.2f}; local {t_local:6.2f} s, dask {t_dask:6.2f} s, "
               f"dask as its environment set malloc {t_before:6.2f} s; dask/local throughput {ratios[-1]:.3f}x "
               f"(environ's malloc {before_ratios[-1]:.3f}x); CPU per mesh (all processes) local {c_local / n:.3f} s, "
@@ -184,4 +188,7 @@ def compare(paths, tmp: Path, resolution: int, repeats: int, batch, local_cluste
     for what, r in (("dask/local", ratios), ("dask with its environment's malloc/local", before_ratios)):
         print(f"  {what} throughput: median {statistics.median(r):.3f}x over {repeats} pairs "
               f"(min {min(r):.3f}, max {max(r):.3f})")
+    for what, r in (("dask", cpu["dask"]), ("dask with its environment's malloc", cpu["before"])):
+        print(f"  CPU of all processes, {what} / local: median {statistics.median(r):.3f} "
+              f"(min {min(r):.3f}, max {max(r):.3f}; less sensitive to the others' load than wall time)")
     print(f"  load average now {os.getloadavg()[0]:.2f}")
