@@ -31,9 +31,9 @@ that would put the hip balls high above the pelvis's widest slice; the hip
 balls are across at the thighs' centres (:mod:`autorig_warp.pelvis`).
 On a mesh made of several shells (a mannequin, a robot), whose limbs are
 often straight tubes that show neither, a knee or elbow goes to the seam
-where the limb's parts meet, a hip ball to the top of the thigh's part and
-the root to the crotch (:mod:`autorig_warp.seams`); a mesh of one shell is
-placed as before, bit for bit.
+where the limb's parts meet and a hip ball to the top of the thigh's part
+(:mod:`autorig_warp.seams`); a mesh of one shell is placed as before, bit
+for bit.
 
 All the work is in voxel units (:mod:`autorig_warp.paths`), so the fit does
 not depend on where the mesh stands or on its unit.
@@ -48,7 +48,7 @@ from .chains import find_chains, template_points
 from .errors import FitError, InputError
 from .io.roles import find_roles
 from .pelvis import HIP_ABOVE_WIDEST, PelvisShape, pelvis_shape
-from .seams import mesh_parts, part_top, seam_index, segment_of, torso_bottom
+from .seams import mesh_parts, part_top, seam_index, segment_of
 from .paths import (arc, at_fraction, extend_tip, height_voxels, inside, march_out, narrowest, outward,
                     rotation, smooth, to_world)
 from .tree import tree_path
@@ -288,23 +288,19 @@ def _place_leg(fit: _Fit, limb, leg: np.ndarray, thigh, p_t, p_f) -> float:
     return float(fit.out[limb.middle, 2] - fit.scale * fit.tpos[limb.middle, 2])
 
 
-def _legs_in_parts(fit: _Fit, legs: list, pelvis: int, chest: int) -> None:
+def _legs_in_parts(fit: _Fit, legs: list) -> None:
     """On legs made of parts, each hip ball at the top of its thigh's part,
     centred across it (:func:`~autorig_warp.seams.part_top`; a multi-part
     thigh turns about its own end, not at the template's offset from a
-    pelvis placed by a human's proportions); where both are, the root down
-    to the bottom of the torso's part, the crotch, if that is lower and
-    above the knees (:func:`~autorig_warp.seams.torso_bottom`)."""
+    pelvis placed by a human's proportions). The root keeps the template's
+    convention (above the hip balls): artists of multi-part characters put
+    it at the crotch, but there is no other multi-part character to check a
+    rule on, and one-shell artists disagree."""
     c = fit.chains
-    tops = [part_top(fit.parts, leg, fit.height, fit.out[limb.middle]) for limb, leg in zip((c.leg_l, c.leg_r), legs)]
-    for limb, top in zip((c.leg_l, c.leg_r), tops):
+    for limb, leg in zip((c.leg_l, c.leg_r), legs):
+        top = part_top(fit.parts, leg, fit.height, fit.out[limb.middle])
         if top is not None:
             fit.out[limb.upper] = top
-    if any(top is None for top in tops):
-        return
-    y = torso_bottom(fit.parts, smooth(outward(fit.gpos[tree_path(fit.graph, pelvis, chest)])))
-    if y is not None and float(np.max(fit.out[[c.leg_l.middle, c.leg_r.middle], 1])) < y < fit.out[c.root, 1]:
-        fit.out[c.root, 1] = y
 
 
 def _lower_pelvis(fit: _Fit, shape: PelvisShape | None, p_t, p_f) -> np.ndarray:
@@ -449,7 +445,7 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
     leg_depth = [_place_leg(fit, limb, leg, thigh, p_t, p_f) for limb, leg, thigh in zip((c.leg_l, c.leg_r), legs, thighs)]
     p_f, c_f = _shift_depth(fit, arm_depth, leg_depth, p_t, c_t, p_f, c_f)
     if fit.parts is not None:
-        _legs_in_parts(fit, legs, idx["pelvis"], idx["chest"])
+        _legs_in_parts(fit, legs)
     out, t, n = fit.out, fit.tpos, fit.n
     for limb, a_t, a_f in ((c.arm_l, c_t, c_f), (c.arm_r, c_t, c_f), (c.leg_l, p_t, p_f), (c.leg_r, p_t, p_f)):
         fit.follow(a_t, t[limb.upper], a_f, out[limb.upper], limb.base)  # clavicles keep the template's shape

@@ -21,7 +21,7 @@ from .paths import arc
 from .types import Mesh, VoxelGrid
 
 __all__ = ["Shells", "mesh_parts", "seams_along", "seam_index", "SEAM_REACH", "SEAM_OVERLAP", "SEAM_SHORT", "SEAM_WINDOW",
-           "SEAM_MIN_SHARE", "SEAM_OWN", "limb_parts", "part_top", "torso_bottom", "segment_of"]
+           "SEAM_MIN_SHARE", "SEAM_OWN", "limb_parts", "part_top", "segment_of"]
 
 #: How far from a limb's path (fraction of the body's height) a shell's
 #: vertices count as on that limb: about a thick thigh's radius.
@@ -199,29 +199,6 @@ def part_top(parts: Shells, path: np.ndarray, height: float, joint: np.ndarray) 
         # along the axis: the part's top; across it: the middle of its spread
         centre = centre + (x.max() if axis is up else 0.5 * (x.min() + x.max())) * axis
     return centre
-
-
-def torso_bottom(parts: Shells, spine: np.ndarray) -> float | None:
-    """Height (grid Y) of the lowest point of the torso's part: the crotch of
-    a character whose legs are separate parts, where the artists of such
-    characters put its root (KayKitMannequin, RobotExpressive).
-
-    The torso's part is the shell whose box holds the most points of
-    ``spine`` (the path pelvis -> chest, grid coordinates), the smallest
-    such box on a tie: the vertices of a low-poly part are its far corners,
-    so the nearest vertex to the spine can be another part's. None when no
-    shell's box holds a point of the spine.
-    """
-    best, key = None, (0, 0.0)
-    for k in range(parts.count):
-        pts = parts.points[parts.shell == k]
-        if len(pts) == 0:
-            continue
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        held = int(np.all((spine >= lo) & (spine <= hi), axis=1).sum())
-        if held > 0 and (held, -float(np.prod(hi - lo))) > key:
-            best, key = float(lo[1]), (held, -float(np.prod(hi - lo)))
-    return best
 
 
 def segment_of(path: np.ndarray, q: np.ndarray) -> int:

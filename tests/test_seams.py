@@ -159,15 +159,3 @@ def test_trousers_over_both_legs_are_not_a_thigh():
     parts = mesh_parts(_mesh(trousers, _tube(0, 28, 3.5), _tube(0, 28, 3.5).apply_translation([30.0, 0, 0])), _grid())
     assert parts is not None and parts.count == 3
     assert part_top(parts, _leg(), HEIGHT, np.array([20.0, 25.0, 20.0])) is None
-
-
-def test_torso_bottom_is_the_lowest_point_of_the_torso_part():
-    from autorig_warp.seams import torso_bottom
-
-    torso = trimesh.creation.box(extents=[30.0, 40.0, 16.0])
-    torso.apply_translation([35.0, 70.0, 20.0])  # from y 50 to 90
-    head = trimesh.creation.icosphere(radius=8.0).apply_translation([35.0, 100.0, 20.0])
-    parts = mesh_parts(_mesh(torso, head, _tube(10, 52), _tube(10, 52).apply_translation([30.0, 0, 0])), _grid())
-    spine = np.column_stack([np.full(20, 35.0), np.linspace(55, 85, 20), np.full(20, 20.0)])
-    assert torso_bottom(parts, spine) == pytest.approx(50.0)
-    assert torso_bottom(parts, spine + [0.0, 0.0, 100.0]) is None  # no part about the spine
