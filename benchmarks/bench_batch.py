@@ -21,6 +21,14 @@ machines.
 
     python benchmarks/bench_batch.py
     python benchmarks/bench_batch.py --folder ../shared/data/bodies_dev
+
+``--compare`` runs only the local pool against Dask (2 workers each, and
+Dask with the allocator its nanny's environment sets), in turns, with each
+run's per-mesh timeline and the CPU of all processes
+(:mod:`batch_timeline`): on a machine others load, the ratio of one pair
+swings by a factor of two, so take the median over rounds.
+
+    python benchmarks/bench_batch.py --compare --folder ../shared/data/bodies_dev --meshes 24 --repeats 5
 """
 
 from __future__ import annotations
