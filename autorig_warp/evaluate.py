@@ -52,6 +52,9 @@ __all__ = [
     "canonical_name",
     "recorded_height",
     "mean_by_joint",
+    "ROLE_JOINTS",
+    "role_positions",
+    "evaluate_roles",
 ]
 
 #: The 22 joints of the core mean, without namespace prefix.
@@ -467,88 +470,7 @@ def evaluate_folder(fitted_dir, truth_dir) -> FolderErrors:
     return FolderErrors(bodies=bodies, missing=tuple(missing), unmatched=unmatched)
 
 
-#: Joints compared across rigs with different names: the role joints and the
-#: joints one and two above the hands and feet (elbow, shoulder; knee, hip).
-ROLE_JOINTS = (
-    "root", "head", "shoulder_l", "elbow_l", "hand_l", "shoulder_r", "elbow_r", "hand_r",
-    "hip_l", "knee_l", "foot_l", "hip_r", "knee_r", "foot_r",
-)
-
-
-def role_positions(rig: Rig) -> dict:
-    """Positions of :data:`ROLE_JOINTS` in a rig, from its roles (found by
-    name when the rig has none; ``InputError`` when they cannot be).
-
-    Shoulders, elbows, hips and knees are the chains' upper and middle
-    joints (:func:`~autorig_warp.chains.find_chains`), so twist segments do
-    not stand in for them; a rig whose chains do not resolve takes the
-    joints named like an upper arm and forearm (thigh and shin) on that
-    side, and failing those the joints one and two above the hands and feet
-    (a foot parented to an IK or floor joint has no knee above it)."""
-    from .chains import find_chains
-    from .errors import FitError
-    from .io.roles import find_roles
-
-    roles = rig.roles or find_roles(rig)
-    out = {name: rig.positions[getattr(roles, name)] for name in ("root", "head", "hand_l", "hand_r", "foot_l", "foot_r")}
-    try:
-        chains = find_chains(rig, roles)
-    except FitError:
-        chains = None
-    for side in ("l", "r"):
-        for end, mid, top, limb in (("hand", "elbow", "shoulder", "arm"), ("foot", "knee", "hip", "leg")):
-            if chains is not None:
-                lb = getattr(chains, f"{limb}_{side}")
-                out[f"{mid}_{side}"], out[f"{top}_{side}"] = rig.positions[lb.middle], rig.positions[lb.upper]
-                continue
-            named = _named_limb(rig, side, ("upper_arm", "forearm") if limb == "arm" else ("thigh", "shin"))
-            if len(named) == 2:
-                out[f"{top}_{side}"], out[f"{mid}_{side}"] = rig.positions[named[0]], rig.positions[named[1]]
-                continue
-            j = int(rig.parents[getattr(roles, f"{end}_{side}")])
-            if j >= 0:
-                out[f"{mid}_{side}"] = rig.positions[j]
-                k = int(rig.parents[j])
-                if k >= 0:
-                    out[f"{top}_{side}"] = rig.positions[k]
-    return out
-
-
-def _named_limb(rig: Rig, side: str, kinds: tuple) -> list:
-    """The first joint (in rig order, nearest the root) of each of ``kinds``
-    on ``side``, by name (:func:`~autorig_warp.chains._kind`); fewer when a
-    kind has no joint, or when the lower one is not below the upper."""
-    from .chains import _kind
-    from .io.roles import name_words
-
-    found = {}
-    for j, name in enumerate(rig.names):
-        kind = _kind(name)
-        if kind in kinds and kind not in found and name_words(name)[0] == side:
-            found[kind] = j
-    if len(found) < len(kinds):
-        return []
-    upper, lower = (found[k] for k in kinds)
-    k = int(rig.parents[lower])
-    while k >= 0 and k != upper:
-        k = int(rig.parents[k])
-    return [upper, lower] if k == upper else []
-
-
-def evaluate_roles(fitted, truth, *, height: float) -> dict:
-    """Distance (% of ``height``) between the role joints of two rigs whose
-    joint names differ (an artist's skeleton against a fitted template).
-
-    Returns
-    -------
-    dict
-        Role name (:data:`ROLE_JOINTS`) -> percent, for the roles both rigs have.
-    """
-    a = role_positions(_as_rig(fitted, "fitted"))
-    b = role_positions(_as_rig(truth, "truth"))
-    return {r: float(100 * np.linalg.norm(a[r] - b[r]) / height) for r in ROLE_JOINTS if r in a and r in b}
-
-
 # kept here for callers of the earlier layout (they lived in this module)
 from .baseline import naive_baseline  # noqa: E402
 from .report import format_report  # noqa: E402
+from .role_errors import ROLE_JOINTS, evaluate_roles, role_positions  # noqa: E402
