@@ -124,12 +124,15 @@ def pelvis_shape(solid: np.ndarray, height: float, leg_l: np.ndarray, leg_r: np.
         return None
     below = crotch - max(1, int(round(THIGH_BELOW * height)))
     lab = _label(solid, below)
-    thighs, sides = [], []
+    thighs, sides, pieces = [], [], []
     for leg in (leg_l, leg_r):
         a = _row(leg, below)
         if a is None or lab[a[0], a[2]] == 0:
             return None
-        piece = np.argwhere(lab == lab[a[0], a[2]]) + 0.5
+        pieces.append(lab[a[0], a[2]])
+        if len(pieces) == 2 and pieces[0] == pieces[1]:
+            return None  # the thighs touch again below the crotch (heavy thighs, a skirt): no thigh centres
+        piece = np.argwhere(lab == pieces[-1]) + 0.5
         thighs.append(piece.mean(axis=0))
         sides += [piece[:, 0].min(), piece[:, 0].max()]
     # the solid between the thighs' outer sides, slice by slice (what lies

@@ -181,6 +181,8 @@ def part_top(parts: Shells, path: np.ndarray, height: float, joint: np.ndarray) 
     if not holding:
         return None
     lo, hi, k, share = min(holding)
+    if any(o[0] < lo - tol and o[3] >= SEAM_OWN for o in found):
+        return None  # a part of this leg lies above: the one about the joint is not the thigh (a knee laid below its seam)
     if share < SEAM_OWN:
         return None  # a part shared with more (trousers over both legs): its top is not this hip
     if not any(o[0] > lo and o[1] > hi and o[0] <= hi + SEAM_SHORT * height for o in found):

@@ -123,6 +123,14 @@ def test_pelvis_ignores_knees_that_touch():
     assert shape is not None and shape.crotch == 45
 
 
+def test_pelvis_silent_when_the_thighs_touch_just_below_the_crotch():
+    # apart at the pelvis's lowest slice, touching again where the thighs are read (3 % lower):
+    # one piece for both is no thigh centre (both hips would get one X)
+    solid, legs = _body()
+    solid[22:39, 41:44, 17:24] = True
+    assert pelvis_shape(solid, H, _leg_path(legs[0]), _leg_path(legs[1])) is None
+
+
 # --- on the bundled artist characters (autorig_warp/data/real) --------------------------
 
 @pytest.mark.parametrize("name, height", [("RiggedFigure", 1.44992), ("MaleBaseMesh", 1.944589)])

@@ -145,6 +145,17 @@ def test_hip_at_the_top_of_the_thigh_part():
     assert part_top(whole, path, HEIGHT, knee) is None
 
 
+def test_a_knee_laid_below_an_abutting_seam_does_not_move_the_hip_to_the_shin_top():
+    # thigh 30..50 on a shin 8..29.9 on a foot 0..7.9 (abutting: no seam moves the knee); a knee
+    # laid at y 27, on the shin, must not make the shin's top the hip ball
+    from autorig_warp.seams import part_top
+
+    parts = mesh_parts(_mesh(_tube(30, 50), _tube(8, 29.9, 3.5), _tube(0, 7.9, 3.0)), _grid())
+    path = _leg()
+    assert part_top(parts, path, HEIGHT, path[np.argmin(np.abs(path[:, 1] - 29.5))]) == pytest.approx([20.0, 50.0, 20.0], abs=0.5)
+    assert part_top(parts, path, HEIGHT, path[np.argmin(np.abs(path[:, 1] - 27.0))]) is None
+
+
 def test_trousers_over_both_legs_are_not_a_thigh():
     # one shell over both thighs (shoes below): its top is not this hip
     from autorig_warp.seams import part_top
