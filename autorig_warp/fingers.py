@@ -17,7 +17,6 @@ import numpy as np
 from .errors import InputError
 from .hands import (FINGERS, MAX_ASPECT, MIN_PERSISTENCE, SIXTH_TIP, HandFingers, finger_paths, hands_fingers,
                     order_digits)
-from .hand_grid import body_height
 from .paths import arc
 from .types import Mesh, Rig
 
@@ -178,7 +177,7 @@ def _find(mesh: Mesh, positions: np.ndarray, parents, todo: list, resolution: in
     arms = [(positions[hand], positions[hand] - positions[parents[hand]]) for _, hand, *_ in todo]
     if not arms:
         return []
-    height = body_height(mesh)
+    height = mesh.height
     try:
         return hands_fingers(mesh, arms, height=height, resolution=resolution, factor=factor, device=device)
     except InputError:

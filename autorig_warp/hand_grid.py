@@ -14,7 +14,7 @@ import numpy as np
 from .paths import arc
 from .types import Mesh, VoxelGrid
 
-__all__ = ["body_height", "box_faces", "crop_hand", "hand_grid", "thin_apart", "tube_aspects"]
+__all__ = ["box_faces", "crop_hand", "hand_grid", "thin_apart", "tube_aspects"]
 
 # The box cut out around a hand, in fractions of the body height, along the
 # forearm's direction from the wrist and across it. The hand is 0.108 H long
@@ -30,18 +30,6 @@ _MAX_VOXELS = 8_000_000
 # Half the window of a finger's cross-section (tube_aspects), a fraction of
 # the height: a finger is about 0.01 H across, four side by side 0.045 H.
 _SECTION = 0.02
-
-
-def body_height(mesh: Mesh) -> float:
-    """``mesh.height`` (the extent along Y of the vertices that faces use),
-    from the Y column alone: the same number in a tenth of the time (the
-    record's property gathers and reduces all three coordinates)."""
-    y = mesh.vertices[:, 1]
-    if len(mesh.faces):
-        used = np.zeros(len(y), bool)
-        used[mesh.faces.ravel()] = True
-        y = y[used]
-    return float(y.max() - y.min())
 
 
 def box_faces(mesh: Mesh, arms: list, height: float) -> list:

@@ -56,7 +56,7 @@ import numpy as np
 
 from .errors import InputError
 from .paths import arc, march_out, smooth, to_grid, to_world
-from .hand_grid import body_height, box_faces, crop_hand, hand_grid, thin_apart, tube_aspects
+from .hand_grid import box_faces, crop_hand, hand_grid, thin_apart, tube_aspects
 from .types import Mesh, SkeletonGraph, SkeletonVoxels, VoxelGrid
 
 __all__ = ["HandFingers", "finger_paths", "hands_fingers", "order_digits", "FINGERS", "MIN_PERSISTENCE", "SIXTH_TIP", "MAX_ASPECT"]
@@ -242,7 +242,7 @@ def _arm(mesh, wrist, forearm, height, resolution, factor) -> tuple:
     norm = float(np.linalg.norm(axis))
     if not norm > 0:
         raise InputError("forearm must be a non-zero direction (elbow to wrist), got a zero vector")
-    height = float(body_height(mesh) if height is None else height)
+    height = float(mesh.height if height is None else height)
     if not (np.isfinite(height) and height > 0):
         raise InputError(f"height must be a positive number, got {height!r}")
     ok = isinstance(factor, (int, float, np.integer, np.floating)) and np.isfinite(factor) and factor >= 1
@@ -337,7 +337,7 @@ def hands_fingers(
     """
     if not isinstance(mesh, Mesh):
         raise InputError(f"finger_paths() needs a Mesh, got {type(mesh).__name__}")
-    height = body_height(mesh) if height is None else height
+    height = mesh.height if height is None else height
     checked = [_arm(mesh, w, f, height, resolution, factor) for w, f in arms]
     pitch = checked[0][2] / (resolution * factor) if checked else 0.0
     out, grids, spent = [None] * len(checked), {}, [0.0] * len(checked)

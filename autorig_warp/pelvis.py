@@ -8,8 +8,9 @@ the root, sat 2-6 % of the height above where the artists put them, and the
 hip balls, at the template's offset across, missed a robot's wide-set legs
 by 7.6 %. The horizontal slices of the solid say more:
 
-* the *crotch*: the highest slice, coming down from the junction, where
-  the two legs are separate pieces;
+* the *crotch*: coming down from the junction, the lowest slice where the
+  two legs' paths are still in one piece (the slice below it has them
+  apart);
 * the *thighs*: each leg's piece just below the crotch (:data:`THIGH_BELOW`);
   its centre is across where every rig, the anny bodies' and the artists',
   puts its hip ball (within 0.5 % of the height on all of them);

@@ -456,7 +456,7 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
     for j in c.above:
         out[j] = p_f + fit.scale * (t[j] - p_t)
     # below each hand and foot (fingers, toes) and the head: follow by a similarity
-    for joint, tip, below in [(lb.end, lb.tip, lb.digits) for lb in c.limbs.values()] + [(c.head, c.head_tip, _below(rig, c.head))]:
+    for joint, tip, below in [(lb.end, lb.tip, lb.digits) for lb in c.limbs.values()] + [(c.head, c.head_tip, [int(j) for j in rig.subtree(c.head)[1:]])]:
         todo = [i for i in [*below, *(b + n for b in (joint, *below))] if np.isnan(out[i]).any() and np.isfinite(t[i]).all()]
         fit.follow(t[joint], t[tip], out[joint], out[tip], todo)
     for i in range(n):  # everything else keeps its offset from its parent, scaled
@@ -475,13 +475,3 @@ def place_joints(rig: Rig, graph: SkeletonGraph, grid: VoxelGrid, landmarks: Lan
     end_sites = out[n:] + (positions - out[:n])
     end_sites[made & has_child] = np.nan  # a head's estimated crown served the fit; it is not an end site
     return rig.replace(positions=to_world(positions, grid), end_sites=to_world(end_sites, grid))
-
-
-def _below(rig: Rig, joint: int) -> list:
-    inside_ = np.zeros(len(rig), bool)
-    inside_[joint] = True
-    for i in range(joint + 1, len(rig)):
-        if rig.parents[i] >= 0 and inside_[rig.parents[i]]:
-            inside_[i] = True
-    inside_[joint] = False
-    return [int(i) for i in np.flatnonzero(inside_)]

@@ -65,10 +65,9 @@ class Shells:
 
 def mesh_parts(mesh: Mesh, grid: VoxelGrid) -> Shells | None:
     """The shells of ``mesh`` in ``grid``'s coordinates, or None for a mesh
-    of one shell (nothing to find: its fit stays as it was).
-
-    A vertex on several shells' triangles (unwelded copies are separate
-    vertices, so this is rare) takes the shell of its first triangle.
+    of one shell (nothing to find: its fit stays as it was). Every vertex a
+    triangle uses takes that triangle's shell (triangles sharing a vertex
+    are in one shell); vertices no triangle uses are left out.
     """
     from .shells import mesh_shells
 
@@ -76,7 +75,7 @@ def mesh_parts(mesh: Mesh, grid: VoxelGrid) -> Shells | None:
     if count < 2:
         return None
     shell = np.full(len(mesh.vertices), -1, np.int64)
-    shell[mesh.faces[::-1].ravel()] = np.repeat(face_shell[::-1], 3)
+    shell[mesh.faces.ravel()] = np.repeat(face_shell, 3)
     used = shell >= 0
     points = (np.asarray(mesh.vertices, np.float64)[used] - grid.origin) / grid.pitch
     return Shells(points, shell[used], int(count))

@@ -200,7 +200,10 @@ def _shells(reach: int) -> tuple:
     offs = np.stack(np.meshgrid(*[np.arange(-reach, reach + 1)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
     dist = np.sqrt((offs ** 2).sum(axis=1))
     order = np.argsort(dist, kind="stable")
-    return offs[order], dist[order]
+    offs, dist = offs[order], dist[order]
+    offs.setflags(write=False)  # shared by every caller through the cache
+    dist.setflags(write=False)
+    return offs, dist
 
 
 def thickness_along(solid: np.ndarray, height: float, pts: np.ndarray) -> np.ndarray:

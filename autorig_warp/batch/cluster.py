@@ -8,9 +8,11 @@ sends an event when it starts on its thread, and the mesh's clock starts
 then, so the per-mesh time limit means the same as on the local pool. A mesh past its limit is recorded
 as timed out and its worker is restarted by its nanny (a thread cannot be
 stopped otherwise); meshes that were running on it are run again elsewhere.
-Each worker gets glibc's dynamic allocation thresholds back before its
-warm-up (:func:`restore_malloc`): with the threshold a nanny's environment
-fixes, a mesh took 1.3-1.7 times as long inside a worker as on the local pool.
+Each worker gets the allocation thresholds glibc settles on in a plain
+process (mmap above 32 MiB, trim above 64 MiB) before its warm-up
+(:func:`restore_malloc`): with the 64 KiB trim threshold a nanny's
+environment sets, a mesh took 1.3-1.7 times as long inside a worker as on
+the local pool.
 
 Workers run the same code on the same paths: ``autorig_warp`` (and its
 dependencies) installed on every worker, the inputs and the batch folder on
@@ -45,8 +47,8 @@ _MMAP_THRESHOLD_MAX = 32 << 20
 
 
 def restore_malloc() -> bool:
-    """Give this process back glibc's own trade between keeping freed memory
-    and returning it, where its environment fixed a threshold.
+    """Set the allocation thresholds glibc settles on in a plain process
+    (fixed at 32 MiB / 64 MiB), where its environment fixed a lower one.
 
     A Dask nanny starts its worker with ``MALLOC_TRIM_THRESHOLD_=65536``
     (``distributed.nanny.pre-spawn-environ``, so that freed memory shows in

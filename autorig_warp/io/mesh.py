@@ -271,7 +271,10 @@ def _read_plain_ply(path: Path, label: str):
     end = data.find(b"end_header", 0, 65536)
     if end < 0:
         return None
-    body = data.index(b"\n", end) + 1
+    newline = data.find(b"\n", end)
+    if newline < 0:
+        return None  # no body after the header: trimesh's reader says what is wrong
+    body = newline + 1
     lines = [line.split() for line in data[:end].decode("ascii", "replace").splitlines()]
     lines = [w for w in lines if w and w[0] not in ("comment", "obj_info", "ply")]
     if not lines or lines[0][:1] != ["format"] or len(lines[0]) < 3 or lines[0][2] != "1.0":
