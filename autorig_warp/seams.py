@@ -122,15 +122,17 @@ def limb_parts(parts: Shells, path: np.ndarray, height: float) -> list:
     on = np.zeros(len(parts.points), bool)
     on[box] = np.isfinite(dist)
     on &= (near > 0) & (near < len(samples) - 1)
-    extents = []
-    for k in range(parts.count):
-        mine = parts.shell == k
-        hit = on & mine
-        if hit.sum() < max(3, SEAM_MIN_SHARE * mine.sum()):
-            continue
-        a = along[near[hit]]
-        extents.append((float(a.min()), float(a.max()), k, float(hit.sum() / mine.sum())))
-    return extents
+    # per shell by counts, not a scan of every vertex per shell (hair cards, bolts: thousands of shells)
+    sizes = np.bincount(parts.shell, minlength=parts.count)
+    hits = np.bincount(parts.shell[on], minlength=parts.count)
+    kept = np.flatnonzero(hits >= np.maximum(3, SEAM_MIN_SHARE * sizes))
+    if len(kept) == 0:
+        return []
+    a, shell = along[near[on]], parts.shell[on]
+    first, last = np.full(parts.count, np.inf), np.full(parts.count, -np.inf)
+    np.minimum.at(first, shell, a)
+    np.maximum.at(last, shell, a)
+    return [(float(first[k]), float(last[k]), int(k), float(hits[k] / sizes[k])) for k in kept]
 
 
 def seams_along(parts: Shells, path: np.ndarray, height: float) -> np.ndarray:
