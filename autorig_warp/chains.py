@@ -34,7 +34,7 @@ from .errors import FitError, InputError
 from .io.roles import _NOT_ROLE, find_roles, name_words
 from .types import Chains, Limb, Rig, RigRoles
 
-__all__ = ["find_chains", "template_points", "joint_groups", "GROUPS", "LEAF_RATIO", "TOE_RATIO", "TOE_SHORT",
+__all__ = ["find_chains", "limb_line", "template_points", "joint_groups", "GROUPS", "LEAF_RATIO", "TOE_RATIO", "TOE_SHORT",
            "CROWN_ABOVE_SHOULDERS"]
 
 #: A leaf joint without an end site gets one along its parent's direction,
@@ -224,6 +224,15 @@ def find_chains(rig: Rig, roles: RigRoles | None = None) -> Chains:
         root=root, above=tuple(above[::-1]), spine=spine, branch=branch, neck=tuple(neck_head[:-1]),
         head=roles.head, head_tip=head_tip, rest=rest, **limbs,
     )
+
+
+def limb_line(rig: Rig, limb: Limb) -> list:
+    """The limb's joints from its upper joint down to its end, in order
+    (upper, twist segments and middle, end)."""
+    line = [limb.end]
+    while line[-1] != limb.upper:
+        line.append(int(rig.parents[line[-1]]))
+    return line[::-1]
 
 
 def template_points(rig: Rig, chains: Chains | None = None) -> np.ndarray:

@@ -27,6 +27,7 @@ __all__ = [
     "to_grid",
     "to_world",
     "arc",
+    "project",
     "at_fraction",
     "smooth",
     "outward",
@@ -57,6 +58,24 @@ def to_world(points: np.ndarray, grid: VoxelGrid) -> np.ndarray:
 def arc(points: np.ndarray) -> np.ndarray:
     """(k,) float64: cumulative arc length along a polyline, 0 at its start."""
     return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+
+
+def project(points: np.ndarray, q: np.ndarray) -> tuple:
+    """The point of the polyline ``points`` (k >= 2) nearest ``q``.
+
+    Returns
+    -------
+    j : int
+        Its segment: it lies between ``points[j]`` and ``points[j + 1]``.
+    (3,) float64
+        The point.
+    """
+    a, b = points[:-1], points[1:]
+    d = b - a
+    t = np.clip(np.einsum("ij,ij->i", q - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0, 1)
+    on = a + t[:, None] * d
+    j = int(np.argmin(np.linalg.norm(on - q, axis=1)))
+    return j, on[j]
 
 
 def at_fraction(points: np.ndarray, fractions: np.ndarray) -> np.ndarray:

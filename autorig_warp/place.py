@@ -44,7 +44,7 @@ from __future__ import annotations
 import numpy as np
 
 from .anatomy import ankle, articulation, centre_across, neck_base, toe_tip
-from .chains import find_chains, template_points
+from .chains import find_chains, limb_line, template_points
 from .errors import FitError, InputError
 from .io.roles import find_roles
 from .pelvis import HIP_ABOVE_WIDEST, PelvisShape, pelvis_shape
@@ -189,10 +189,7 @@ def _corner(pts: np.ndarray) -> int:
 
 def _limb_chain(fit: _Fit, limb) -> list:
     """upper, the twists and middle, end, and the limb's tip, in order."""
-    line = [limb.end]
-    while line[-1] != limb.upper:
-        line.append(int(fit.rig.parents[line[-1]]))
-    return line[::-1] + [limb.tip]
+    return limb_line(fit.rig, limb) + [limb.tip]
 
 
 def _place_arm(fit: _Fit, limb, chest: int, hand: int, c_t, c_f) -> float:

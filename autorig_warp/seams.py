@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .paths import arc
+from .paths import arc, project
 from .types import Mesh, VoxelGrid
 
 __all__ = ["Shells", "mesh_parts", "seams_along", "seam_index", "SEAM_REACH", "SEAM_OVERLAP", "SEAM_SHORT", "SEAM_WINDOW",
@@ -153,9 +153,7 @@ def seams_along(parts: Shells, path: np.ndarray, height: float) -> np.ndarray:
     (m,) float64
         Seam positions, ascending.
     """
-    if len(path) < 2 or arc(path)[-1] == 0:
-        return np.zeros(0)
-    return _meeting_points([e[:2] for e in limb_parts(parts, path, height)], height)
+    return _meeting_points([e[:2] for e in limb_parts(parts, path, height)], height)  # no parts: no seams
 
 
 def part_top(parts: Shells, path: np.ndarray, height: float, joint: np.ndarray) -> np.ndarray | None:
@@ -206,11 +204,8 @@ def part_top(parts: Shells, path: np.ndarray, height: float, joint: np.ndarray) 
 
 def segment_of(path: np.ndarray, q: np.ndarray) -> int:
     """j such that ``q`` (a point laid on ``path``) lies between path points
-    j - 1 and j (1 <= j < len(path))."""
-    a, b = path[:-1], path[1:]
-    d = b - a
-    t = np.clip(np.einsum("ij,ij->i", q - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0, 1)
-    return int(np.argmin(np.linalg.norm(a + t[:, None] * d - q, axis=1))) + 1
+    j - 1 and j (1 <= j < len(path); :func:`~autorig_warp.paths.project`)."""
+    return project(path, q)[0] + 1
 
 
 def _nearest_on(path: np.ndarray, q: np.ndarray) -> int:

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .chains import limb_line
 from .errors import InputError
 from .paths import arc, extend_tip, height_voxels, outward, rotation, smooth, to_grid, to_world
 from .tree import tree_parents, tree_path
@@ -66,13 +67,6 @@ def _path(fit: dict, b: int) -> np.ndarray:
         pts = outward(graph.points[tree_path(graph, fit["chest"], b, parents=fit["parents"])] + 0.5)
         fit["paths"][b] = smooth(np.vstack([pts, extend_tip(pts, fit["solid"], fit["height"])]))
     return fit["paths"][b]
-
-def _chain(rig: Rig, limb) -> list:
-    """upper, the twists and middle, end: the limb's joints in order."""
-    line = [limb.end]
-    while line[-1] != limb.upper:
-        line.append(int(rig.parents[line[-1]]))
-    return line[::-1]
 
 
 def _relay(pos: np.ndarray, tpos: np.ndarray, line: list) -> None:
@@ -197,7 +191,7 @@ def _move_shoulders(fit: dict, chains: Chains, landmarks: Landmarks) -> None:
             branch = pos[chains.branch].copy()
             _carry(pos, limb.base, branch, pos[limb.upper].copy(), branch, new)
             pos[limb.upper] = new
-        line = _chain(rig, limb)
+        line = limb_line(rig, limb)
         _relay(pos, fit["tpos"], line[:line.index(limb.middle) + 1])
 
 
@@ -209,7 +203,7 @@ def _move_elbows(fit: dict, chains: Chains, landmarks: Landmarks) -> None:
     for side, limb in (("l", chains.arm_l), ("r", chains.arm_r)):
         path = _path(fit, landmarks.index[f"hand_{side}"])
         path = path[int(np.argmin(np.linalg.norm(path - pos[limb.upper], axis=1))):]
-        line = _chain(rig, limb)
+        line = limb_line(rig, limb)
         s = arc(tpos[line + [limb.tip]])
         if s[-1] == 0:
             continue

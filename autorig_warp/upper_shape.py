@@ -20,7 +20,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .paths import arc
+from .paths import arc, project
 
 __all__ = ["head_base", "section", "section_areas", "shoulder_inside", "outside_share", "nearest_on", "elbow_step",
            "thickness_along", "ARM_ROOT", "BONE_OUTSIDE", "NECK_REACH", "HEAD_REACH", "NECK_TUBE", "HEAD_JUMP",
@@ -72,6 +72,7 @@ STEP_TOP = 0.9
 #: The thickness is measured up to this fraction of the height (past an
 #: arm's radius, 2-3 % on the anny bodies).
 STEP_REACH = 0.04
+
 
 def section(solid: np.ndarray, point: np.ndarray, half: int) -> tuple:
     """The piece of the horizontal slice of ``solid`` through ``point``
@@ -141,13 +142,8 @@ def outside_share(solid: np.ndarray, a: np.ndarray, b: np.ndarray, step: float =
 
 
 def nearest_on(path: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """The point of the polyline ``path`` nearest to ``p``."""
-    a, b = path[:-1], path[1:]
-    d = b - a
-    dd = np.maximum((d * d).sum(axis=1), 1e-12)
-    t = np.clip(((p - a) * d).sum(axis=1) / dd, 0, 1)
-    q = a + t[:, None] * d
-    return q[int(np.argmin(np.linalg.norm(q - p, axis=1)))]
+    """The point of the polyline ``path`` nearest to ``p`` (:func:`~autorig_warp.paths.project`)."""
+    return project(path, p)[1]
 
 
 def shoulder_inside(solid: np.ndarray, height: float, path: np.ndarray, shoulder: np.ndarray,
